@@ -1,0 +1,234 @@
+"""Joint-space trajectories: one ``Trajectory`` type that everything timed in the library returns.
+
+A trajectory maps time ``t`` (s, clipped to ``[0, duration]``) to joint positions (rad), velocities
+(rad/s) and accelerations (rad/s^2). Implementations:
+
+- :class:`SampledTrajectory`: cubic Hermite interpolation through timed knots (velocities given or
+  estimated by finite differences).
+- :class:`ConcatenatedTrajectory`: parts played one after the other.
+- :class:`ToppraTrajectory`: wraps the spline TOPP-RA returns (``eval``/``evald``/``evaldd``).
+- :class:`RuckigTrajectory`: wraps a calculated ``ruckig.Trajectory`` (``at_time``).
+
+Example:
+    >>> traj = SampledTrajectory(np.array([0.0, 1.0]), np.array([[0.0, 0.0], [1.0, 2.0]]), np.zeros((2, 2)))
+    >>> q, qd, qdd = traj.sample(0.5)
+"""
+
+from __future__ import annotations
+
+import logging
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from planning.errors import PlanningError
+
+log = logging.getLogger(__name__)
+
+__all__ = ["ConcatenatedTrajectory", "RuckigTrajectory", "SampledTrajectory", "ToppraTrajectory", "Trajectory"]
+
+
+class Trajectory(ABC):
+    """A joint trajectory of ``n`` joints over ``[0, duration]`` seconds."""
+
+    duration: float
+    n: int
+
+    @abstractmethod
+    def _sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Sample at times ``t`` (k,), already clipped; returns three (k, n) arrays."""
+
+    def sample(self, t: float | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Positions, velocities and accelerations at time(s) ``t``.
+
+        Args:
+            t: a time (s) or an array of times of shape (k,); clipped to ``[0, duration]``.
+
+        Returns:
+            ``(q, qd, qdd)``, each of shape (n,) for a scalar ``t`` or (k, n) for an array.
+        """
+        ta = np.asarray(t, dtype=float)
+        if not np.all(np.isfinite(ta)):
+            raise PlanningError(f"sample times must be finite, got {t}")
+        scalar = ta.ndim == 0
+        tt = np.clip(np.atleast_1d(ta).ravel(), 0.0, self.duration)
+        q, qd, qdd = self._sample(tt)
+        if scalar:
+            return q[0], qd[0], qdd[0]
+        return q, qd, qdd
+
+    def sample_uniform(self, rate: float = 1000.0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Sample at a fixed rate (Hz) from 0 to ``duration`` inclusive.
+
+        Returns:
+            ``(t, q, qd, qdd)`` with ``t`` of shape (k,) and the others (k, n).
+        """
+        if not rate > 0:
+            raise PlanningError(f"sample rate must be positive, got {rate}")
+        k = int(np.floor(self.duration * rate + 1e-9)) + 1
+        t = np.arange(k) / rate
+        if t[-1] < self.duration - 1e-12:
+            t = np.append(t, self.duration)
+        q, qd, qdd = self.sample(t)
+        return t, q, qd, qdd
+
+    @property
+    def start(self) -> np.ndarray:
+        """Configuration at t = 0, shape (n,)."""
+        return self.sample(0.0)[0]
+
+    @property
+    def end(self) -> np.ndarray:
+        """Configuration at t = duration, shape (n,)."""
+        return self.sample(self.duration)[0]
+
+
+class SampledTrajectory(Trajectory):
+    """Cubic Hermite interpolation through timed knots.
+
+    Args:
+        times: knot times (s), shape (k,), strictly increasing, k >= 1 (a single knot is a hold of
+            duration 0).
+        q: knot positions (rad), shape (k, n).
+        qd: knot velocities (rad/s), shape (k, n); ``None`` estimates them by finite differences
+            (one-sided at the ends, the time-weighted central difference inside).
+    """
+
+    def __init__(self, times: np.ndarray, q: np.ndarray, qd: np.ndarray | None = None) -> None:
+        times = np.asarray(times, dtype=float).ravel()
+        q = np.asarray(q, dtype=float)
+        if q.ndim != 2 or q.shape[0] != times.shape[0] or q.shape[0] < 1:
+            raise PlanningError(f"q must have shape (k, n) with k = len(times) = {times.shape[0]}, got {q.shape}")
+        if not (np.all(np.isfinite(times)) and np.all(np.isfinite(q))):
+            raise PlanningError("times and q must be finite")
+        if times.shape[0] > 1 and np.any(np.diff(times) <= 0):
+            bad = int(np.argmin(np.diff(times)))
+            raise PlanningError(f"times must be strictly increasing; times[{bad}:{bad + 2}] = {times[bad : bad + 2]}")
+        if qd is None:
+            qd = self._finite_difference(times, q)
+        else:
+            qd = np.asarray(qd, dtype=float)
+            if qd.shape != q.shape:
+                raise PlanningError(f"qd must have the shape of q {q.shape}, got {qd.shape}")
+            if not np.all(np.isfinite(qd)):
+                raise PlanningError("qd must be finite")
+        self.t0 = float(times[0])
+        self.times = times - self.t0
+        self.q = q.copy()
+        self.qd = qd.copy()
+        self.duration = float(self.times[-1])
+        self.n = int(q.shape[1])
+
+    @staticmethod
+    def _finite_difference(times: np.ndarray, q: np.ndarray) -> np.ndarray:
+        k = q.shape[0]
+        if k == 1:
+            return np.zeros_like(q)
+        return np.gradient(q, times, axis=0, edge_order=1)
+
+    def _sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if self.q.shape[0] == 1:
+            z = np.zeros((t.shape[0], self.n))
+            return np.repeat(self.q, t.shape[0], axis=0), z, z.copy()
+        i = np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, self.times.shape[0] - 2)
+        h = (self.times[i + 1] - self.times[i])[:, None]
+        s = ((t - self.times[i])[:, None]) / h
+        p0, p1 = self.q[i], self.q[i + 1]
+        m0, m1 = self.qd[i] * h, self.qd[i + 1] * h
+        s2, s3 = s * s, s * s * s
+        h00 = 2 * s3 - 3 * s2 + 1
+        h10 = s3 - 2 * s2 + s
+        h01 = -2 * s3 + 3 * s2
+        h11 = s3 - s2
+        q = h00 * p0 + h10 * m0 + h01 * p1 + h11 * m1
+        d00 = 6 * s2 - 6 * s
+        d10 = 3 * s2 - 4 * s + 1
+        d01 = -6 * s2 + 6 * s
+        d11 = 3 * s2 - 2 * s
+        qd = (d00 * p0 + d10 * m0 + d01 * p1 + d11 * m1) / h
+        e00 = 12 * s - 6
+        e10 = 6 * s - 4
+        e01 = -12 * s + 6
+        e11 = 6 * s - 2
+        qdd = (e00 * p0 + e10 * m0 + e01 * p1 + e11 * m1) / (h * h)
+        return q, qd, qdd
+
+    @classmethod
+    def hold(cls, q: np.ndarray, duration: float) -> SampledTrajectory:
+        """Stay at ``q`` (n,) for ``duration`` seconds (at rest)."""
+        q = np.asarray(q, dtype=float).ravel()
+        if duration <= 0:
+            return cls(np.zeros(1), q[None, :], np.zeros((1, q.shape[0])))
+        return cls(np.array([0.0, duration]), np.vstack([q, q]), np.zeros((2, q.shape[0])))
+
+
+class ConcatenatedTrajectory(Trajectory):
+    """Parts played one after another (part i+1 starts when part i ends).
+
+    Args:
+        parts: trajectories with the same number of joints; at least one. Positions are not forced
+            to be continuous: a jump between parts is logged as a warning (> 1e-6 rad).
+    """
+
+    def __init__(self, parts: Sequence[Trajectory]) -> None:
+        parts = list(parts)
+        if not parts:
+            raise PlanningError("ConcatenatedTrajectory needs at least one part")
+        ns = {p.n for p in parts}
+        if len(ns) != 1:
+            raise PlanningError(f"all parts must have the same number of joints, got {sorted(ns)}")
+        self.parts = parts
+        self.n = parts[0].n
+        self.offsets = np.concatenate([[0.0], np.cumsum([p.duration for p in parts])])
+        self.duration = float(self.offsets[-1])
+        for a, b in zip(parts[:-1], parts[1:], strict=True):
+            jump = float(np.max(np.abs(a.end - b.start)))
+            if jump > 1e-6:
+                log.warning("concatenated trajectory jumps by %.3g rad between parts", jump)
+
+    def _sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        q = np.empty((t.shape[0], self.n))
+        qd = np.empty_like(q)
+        qdd = np.empty_like(q)
+        idx = np.clip(np.searchsorted(self.offsets, t, side="right") - 1, 0, len(self.parts) - 1)
+        for j in np.unique(idx):
+            m = idx == j
+            a, b, c = self.parts[j].sample(t[m] - self.offsets[j])
+            q[m], qd[m], qdd[m] = a, b, c
+        return q, qd, qdd
+
+
+class ToppraTrajectory(Trajectory):
+    """The spline that TOPP-RA's ``compute_trajectory`` returns (anything with ``duration``, ``eval``,
+    ``evald``, ``evaldd`` over ``[0, duration]``)."""
+
+    def __init__(self, spline: Any) -> None:
+        self.spline = spline
+        self.duration = float(spline.duration)
+        self.n = int(np.atleast_2d(spline.eval(np.array([0.0]))).shape[1])
+
+    def _sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        q = np.atleast_2d(self.spline.eval(t)).reshape(t.shape[0], self.n)
+        qd = np.atleast_2d(self.spline.evald(t)).reshape(t.shape[0], self.n)
+        qdd = np.atleast_2d(self.spline.evaldd(t)).reshape(t.shape[0], self.n)
+        return q, qd, qdd
+
+
+class RuckigTrajectory(Trajectory):
+    """A calculated ``ruckig.Trajectory`` (state-to-state, jerk-limited)."""
+
+    def __init__(self, trajectory: Any, n: int) -> None:
+        self.trajectory = trajectory
+        self.duration = float(trajectory.duration)
+        self.n = int(n)
+
+    def _sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        q = np.empty((t.shape[0], self.n))
+        qd = np.empty_like(q)
+        qdd = np.empty_like(q)
+        for i, ti in enumerate(t):
+            p, v, a = self.trajectory.at_time(float(ti))
+            q[i], qd[i], qdd[i] = p, v, a
+        return q, qd, qdd
