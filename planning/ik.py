@@ -440,6 +440,51 @@ class IKSolver:
         )
 
     # --- public ----------------------------------------------------------------------------------
+    def refine(self, T_target: np.ndarray, q_seed: np.ndarray, free_yaw: bool = False) -> IKResult:
+        """One warm-started solve from ``q_seed`` alone: no other seeds, no 2 pi shifting.
+
+        Used to follow a path of nearby targets (Cartesian lines), where the branch of the seed must be kept.
+
+        Args:
+            T_target: world pose (4, 4) of the frame.
+            q_seed: the starting configuration (n,) (rad), typically the solution of the previous target.
+            free_yaw: leave the rotation about the tool z axis free.
+
+        Returns:
+            An :class:`IKResult` with status CONVERGED, SINGULAR (sigma_min below the margin) or UNREACHABLE
+            (``q`` None, the pose error of the attempt given).
+        """
+        t0 = time.perf_counter()
+        T, qs = self._check(T_target, q_seed)
+        if qs is None:
+            raise PlanningError("refine needs a seed configuration q_seed")
+        att = self._run_seed(qs, T, free_yaw)
+        dt = time.perf_counter() - t0
+        if not self._converged(att.pos_error, att.rot_error):
+            reason = (
+                f"did not converge from the seed: error {att.pos_error * 1e3:.3g} mm / {att.rot_error * 1e3:.3g} mrad"
+            )
+            return IKResult(
+                IKStatus.UNREACHABLE,
+                None,
+                att.pos_error,
+                att.rot_error,
+                float("nan"),
+                dt,
+                [],
+                reason,
+                1,
+                att.iterations,
+                free_yaw,
+            )
+        sig = self.robot.sigma_min(att.q, self.frame_id)
+        ok = sig >= self.config.sigma_min_margin
+        reason = "converged" if ok else f"sigma_min {sig:.3g} below the margin {self.config.sigma_min_margin:.3g}"
+        status = IKStatus.CONVERGED if ok else IKStatus.SINGULAR
+        return IKResult(
+            status, att.q, att.pos_error, att.rot_error, sig, dt, [att.q], reason, 1, att.iterations, free_yaw
+        )
+
     def solve(self, T_target: np.ndarray, q_current: np.ndarray | None = None, free_yaw: bool = False) -> IKResult:
         """Solve for one configuration placing the frame at ``T_target``.
 
