@@ -79,14 +79,14 @@ class IKConfig:
         chunk: LM iterations per CasADi call between convergence checks.
     """
 
-    seeds: int = 8
+    seeds: int = 16
     tol_pos: float = 1e-4
     tol_rot: float = 1e-3
     sigma_min_margin: float = 0.02
     max_iter: int = 100
     seed: int = 0
     solver: str = "lm"
-    rot_weight: float = 0.3
+    rot_weight: float = 0.2
     distinct: float = 0.1
     chunk: int = 10
 
