@@ -73,21 +73,6 @@ COLOR_NAMES: dict[str, tuple[float, float, float, float]] = {
     "gray": (0.50, 0.50, 0.50, 1.0),
     "black": (0.08, 0.08, 0.08, 1.0),
 }
-# Used only while megapick.catalog has no BlockClass.color.
-_FALLBACK_CLASS_COLORS = (
-    "red",
-    "green",
-    "blue",
-    "yellow",
-    "orange",
-    "purple",
-    "cyan",
-    "magenta",
-    "pink",
-    "brown",
-    "white",
-)
-
 RGBA = tuple[float, float, float, float]
 _IDENT = re.compile(r"^[A-Za-z][A-Za-z0-9_.+-]*$")
 
@@ -1028,29 +1013,13 @@ def _rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
 
 
 def _resting_names(cls: catalog.BlockClass) -> tuple[str, ...]:
-    poses = getattr(cls, "resting_poses", None)
-    if not poses:
-        return ("upright",)
-    return tuple(p.name for p in poses)
-
-
-def _resting_rotation(cls: catalog.BlockClass, resting: str) -> np.ndarray:
-    if resting == "upright" and not hasattr(cls, "resting_pose"):
-        return np.eye(3)
-    return np.asarray(cls.resting_pose(resting).rotation, dtype=float)
+    return tuple(p.name for p in cls.resting_poses)
 
 
 def _block_pose(cls: catalog.BlockClass, x: float, y: float, yaw: float, resting: str) -> tuple[np.ndarray, np.ndarray]:
-    """Position (3,) and rotation (3, 3) world <- block of a block resting on the table top."""
-    block_pose = getattr(catalog, "block_pose", None)
-    if block_pose is not None:
-        p, R = block_pose(cls, x, y, yaw, resting)
-        return np.asarray(p, dtype=float), np.asarray(R, dtype=float)
-    if resting != "upright":  # only reachable before megapick.catalog grows resting poses
-        raise ScenarioError(
-            "<catalog>", "resting", resting, "resting poses other than upright need megapick.catalog.block_pose"
-        )
-    return np.array([x, y, workcell.TABLE_TOP_Z]), _rz(yaw)
+    """Position (3,) and rotation (3, 3) world <- block resting on the table top, footprint centred on (x, y)."""
+    p, R = catalog.block_pose(cls, x, y, yaw, resting)
+    return np.asarray(p, dtype=float), np.asarray(R, dtype=float)
 
 
 def _box_corners(cls: catalog.BlockClass) -> np.ndarray:
@@ -1123,10 +1092,8 @@ def _box_polygon(x: tuple[float, float], y: tuple[float, float]) -> np.ndarray:
 # Layout
 # ---------------------------------------------------------------------------------------------
 def _class_color(cls: catalog.BlockClass) -> RGBA:
-    c = getattr(cls, "color", None)
-    if c is not None:
-        return tuple(float(v) for v in c)  # type: ignore[return-value]
-    return COLOR_NAMES[_FALLBACK_CLASS_COLORS[catalog.CLASS_NAMES.index(cls.name) % len(_FALLBACK_CLASS_COLORS)]]
+    r, g, b, a = (float(v) for v in cls.color)
+    return (r, g, b, a)
 
 
 def _place_explicit(b: BlockSpec) -> BlockPlacement:
@@ -1138,7 +1105,7 @@ def _place_explicit(b: BlockSpec) -> BlockPlacement:
         return BlockPlacement(b.id or "", b.cls, pos, R, b.yaw, resting, color)
     R = _rpy_matrix(*b.rpy)
     for name in _resting_names(cls):  # an rpy that is a resting pose + yaw is named as such
-        M = R @ _resting_rotation(cls, name).T
+        M = R @ np.asarray(cls.resting_pose(name).rotation, dtype=float).T
         if M[2, 2] > 1.0 - 1e-6:
             yaw = math.atan2(M[1, 0], M[0, 0])
             pos, Rr = _block_pose(cls, b.x, b.y, yaw, name)
