@@ -109,8 +109,9 @@ class CameraSpec:
         width, height: full sensor resolution (px).
         hfov: horizontal field of view of the full sensor image (rad).
         region: crop ``(u0, v0, u1, v1)`` of the full image that is rendered (``u1``, ``v1``
-            exclusive), or None for the full image. The YAML default ``"table"`` is resolved at
-            parse time to the crop that sees the whole table top.
+            exclusive), None (or ``"full"``) for the full image, or ``"table"``: the crop that sees
+            the whole table top, computed for this spec's resolution and pose when it is used
+            (:meth:`resolved_region`). Scenario files get the computed tuple at parse time.
         depth_noise: depth noise sigma (m).
         position: (3,) optical centre in the world (m).
         rotation: (3, 3) world <- optical frame (z forward, x right, y down).
@@ -120,7 +121,7 @@ class CameraSpec:
     width: int = workcell.CAMERA_WIDTH
     height: int = workcell.CAMERA_HEIGHT
     hfov: float = workcell.CAMERA_HFOV
-    region: tuple[int, int, int, int] | None = None
+    region: tuple[int, int, int, int] | str | None = "table"
     depth_noise: float = workcell.CAMERA_DEPTH_NOISE
     position: np.ndarray = field(default_factory=lambda: _frozen_array(workcell.CAMERA_POSITION))
     rotation: np.ndarray = field(default_factory=lambda: _frozen_array(workcell.camera_rotation()))
@@ -129,11 +130,21 @@ class CameraSpec:
     def __post_init__(self) -> None:
         object.__setattr__(self, "position", _frozen_array(self.position))
         object.__setattr__(self, "rotation", _frozen_array(self.rotation))
+        if self.region == "full":
+            object.__setattr__(self, "region", None)
+        elif isinstance(self.region, list):
+            object.__setattr__(self, "region", tuple(self.region))
 
     def __eq__(self, other: object) -> bool:
         return _fields_equal(self, other)
 
     __hash__ = None  # type: ignore[assignment]
+
+    def resolved_region(self) -> tuple[int, int, int, int] | None:
+        """The crop as pixels (``"table"`` computed with :func:`table_region`), or None for the full image."""
+        if self.region == "table":
+            return table_region(self.width, self.height, self.hfov, self.position, self.rotation)
+        return self.region  # type: ignore[return-value]
 
     @property
     def fx(self) -> float:
@@ -143,9 +154,10 @@ class CameraSpec:
     @property
     def image_size(self) -> tuple[int, int]:
         """(width, height) of the rendered image, after the region crop (px)."""
-        if self.region is None:
+        region = self.resolved_region()
+        if region is None:
             return self.width, self.height
-        u0, v0, u1, v1 = self.region
+        u0, v0, u1, v1 = region
         return u1 - u0, v1 - v0
 
 

@@ -382,6 +382,12 @@ def test_camera_region_modes_and_robot_limit_vectors() -> None:
     assert full.camera.region is None and full.camera.image_size == (1920, 1080)
     crop = parse_scenario({**base, "camera": {"region": [100, 50, 900, 650], "renderer": "tiny", "depth_noise": 0.0}})
     assert crop.camera.region == (100, 50, 900, 650) and crop.camera.image_size == (800, 600)
+    # built in Python: "table" stays symbolic and is computed for the spec's own resolution
+    assert CameraSpec().region == "table" and CameraSpec().resolved_region() == table_region()
+    small = CameraSpec(width=960, height=540)
+    u0, v0, u1, v1 = small.resolved_region()
+    assert 0 <= u0 < u1 <= 960 and 0 <= v0 < v1 <= 540 and small.image_size == (u1 - u0, v1 - v0)
+    assert CameraSpec(region="full").region is None
     lim = parse_scenario({**base, "robot": {"velocity": [1, 2, 3, 3, 3, 3], "acceleration": 2.5}}).robot
     assert np.allclose(lim.vector("velocity"), [1, 2, 3, 3, 3, 3]) and np.allclose(lim.vector("acceleration"), 2.5)
     assert lim.vector("jerk").shape == (6,)
