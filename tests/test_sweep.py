@@ -226,3 +226,21 @@ def test_config_misuse_raises(tmp_path):
     (out / "results.csv").write_text("a,b,c\n1,2,3\n")
     with pytest.raises(MegapickError, match="other columns"):
         Sweep(SweepConfig(scenarios=("s.yaml",), planners=("a",), seeds=(0,), out=out, workers=0, job=fake_job)).run()
+
+
+def test_compare_cli_runs_resumes_and_rejects_bad_input(tmp_path, capsys):
+    from megapick.cli import main
+
+    scen = _scenario(tmp_path)
+    out = tmp_path / "cmp"
+    argv = ["compare", scen, "--planners", "fast,slow", "--seeds", "2", "--workers", "0"]
+    argv += ["--job", "test_sweep:fake_job", "--out", str(out)]
+    assert main(argv) == 0
+    rows = read_results(out / "results.csv")
+    assert len(rows) == 2 * 2 * 3 and (out / "summary.md").is_file() and (out / "compare_kpis.png").is_file()
+    assert main(argv) == 0  # resume: nothing to run, nothing duplicated
+    assert len(read_results(out / "results.csv")) == 12
+    assert "resumed: 4 run(s)" in capsys.readouterr().out
+    assert main(["compare", str(tmp_path / "missing.yaml"), "--out", str(out)]) == 2
+    assert main(["compare", scen, "--seeds", "0", "--job", "test_sweep:fake_job", "--out", str(out)]) == 2
+    assert "scenario file not found" in capsys.readouterr().err
