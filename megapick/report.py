@@ -32,6 +32,7 @@ PEER_FIGURES: tuple[tuple[str, str, str, str], ...] = (
 )
 PHASE_COLORS = {"perception": "#4C72B0", "planning": "#DD8452", "motion": "#55A868"}
 MOTION_SHADES = ("#3E8E54", "#6DBB82")
+PLANNING_SHADES = ("#DD8452", "#EBA77F")
 PERCEPTION_PHASES = ("perception", "perceive", "detect", "detection", "sensing")
 PLANNING_PHASES = ("planning", "plan", "ik", "grasp", "grasps", "timing")
 END_PHASES = ("end", "done", "idle", "failed", "success")
@@ -143,7 +144,7 @@ def _md_cell(text: object) -> str:
 
 def _phase_kind(phase: str) -> str:
     p = phase.lower()
-    if p in PERCEPTION_PHASES:
+    if p in PERCEPTION_PHASES or p.startswith(("percep", "detect", "sensing", "render")):
         return "perception"
     if p in PLANNING_PHASES or p.startswith("plan"):
         return "planning"
@@ -333,8 +334,28 @@ def plot_sigma(traces: RunTraces, path: Path) -> Path:
     return path
 
 
+def _scaled(
+    kind: str, total: float, parts: Sequence[tuple[str, float]], clock: float
+) -> list[tuple[str, str, float, float]]:
+    """Segments of one kind that add up to ``total``: ``parts`` scaled to it, or one bar if there are none."""
+    segs: list[tuple[str, str, float, float]] = []
+    if not (math.isfinite(total) and total > 0):
+        return segs
+    psum = sum(d for _, d in parts)
+    if not parts or psum <= 0:
+        return [(kind, kind, clock, float(total))]
+    scale = total / psum
+    for label, d in parts:
+        segs.append((kind, label, clock, d * scale))
+        clock += d * scale
+    return segs
+
+
 def timeline_segments(run: RunRecord, events: Sequence[tuple[float, str, str]] = (), end_time: float | None = None):
-    """Per-block bars on the KPI clock: perception, planning, then motion (split by the events).
+    """Per-block bars on the KPI clock: perception, planning, then motion.
+
+    Planning is split by the block's ``plan_*`` phases and motion by the events (else by the
+    block's motion phases); the parts are scaled so each kind adds up to its KPI field.
 
     Returns:
         list of (block record, list of (kind, phase label, start s, duration s)).
@@ -343,26 +364,18 @@ def timeline_segments(run: RunRecord, events: Sequence[tuple[float, str, str]] =
     clock = 0.0
     rows = []
     for b in run.blocks:
-        segs = []
-        for kind, label, d in (
-            ("perception", "perception", b.kpi_1_1_detection_s),
-            ("planning", "planning", b.kpi_1_2_planning_s),
-        ):
-            if math.isfinite(d) and d > 0:
-                segs.append((kind, label, clock, float(d)))
-                clock += float(d)
-        motion = float(b.kpi_1_2_motion_s) if math.isfinite(b.kpi_1_2_motion_s) else 0.0
-        parts = motions.get(b.id) or ([(k, v) for k, v in b.phases.items() if v > 0] if b.phases else [])
-        total = sum(d for _, d in parts)
-        if motion > 0 and parts and total > 0:
-            scale = motion / total  # the parts add up to the recorded motion time
-            for label, d in parts:
-                segs.append(("motion", label, clock, d * scale))
-                clock += d * scale
-        elif motion > 0:
-            segs.append(("motion", "motion", clock, motion))
-            clock += motion
-        rows.append((b, segs))
+        phases = [(k, float(v)) for k, v in b.phases.items() if math.isfinite(v) and v > 0]
+        plan_parts = [
+            (k.removeprefix("plan_").removeprefix("plan"), v) for k, v in phases if _phase_kind(k) == "planning"
+        ]
+        motion_parts = motions.get(b.id) or [(k, v) for k, v in phases if _phase_kind(k) == "motion"]
+        segs = _scaled("perception", float(b.kpi_1_1_detection_s), [], clock)
+        clock += sum(d for *_, d in segs)
+        plan = _scaled("planning", float(b.kpi_1_2_planning_s), plan_parts, clock)
+        clock += sum(d for *_, d in plan)
+        motion = _scaled("motion", float(b.kpi_1_2_motion_s), motion_parts, clock)
+        clock += sum(d for *_, d in motion)
+        rows.append((b, segs + plan + motion))
     return rows
 
 
@@ -383,15 +396,18 @@ def plot_timeline(run: RunRecord, traces: RunTraces | None, path: Path) -> Path:
     ax = fig.subplots()
     for i, (b, segs) in enumerate(rows):
         y = len(rows) - 1 - i
-        k_motion = 0
+        k_motion = k_plan = 0
         for kind, label, t0, d in segs:
             if kind == "motion":
                 color = MOTION_SHADES[k_motion % 2]
                 k_motion += 1
+            elif kind == "planning":
+                color = PLANNING_SHADES[k_plan % 2]
+                k_plan += 1
             else:
                 color = PHASE_COLORS[kind]
             ax.barh(y, d, left=t0, height=0.62, color=color, edgecolor="white", lw=0.5)
-            if kind == "motion" and label != "motion" and d > 0.025 * span:
+            if label != kind and d > (len(label) + 2) * span * 0.0045:  # ~4.5 px per character of 6 pt text
                 ax.text(t0 + d / 2, y, label.replace("_", " "), ha="center", va="center", fontsize=6, color="white")
         end_t = segs[-1][2] + segs[-1][3] if segs else 0.0
         if b.success:
@@ -410,10 +426,10 @@ def plot_timeline(run: RunRecord, traces: RunTraces | None, path: Path) -> Path:
     ax.grid(axis="x", alpha=0.3)
     legend = [
         Patch(color=PHASE_COLORS["perception"], label="perception (KPI 1-1)"),
-        Patch(color=PHASE_COLORS["planning"], label="planning (KPI 1-2, wall time)"),
+        Patch(color=PLANNING_SHADES[0], label="planning (KPI 1-2, wall time)"),
         Patch(color=MOTION_SHADES[0], label="motion (KPI 1-2, sim time)"),
     ]
-    ax.legend(handles=legend, loc="lower center", bbox_to_anchor=(0.5, 1.06), ncol=3, fontsize=8, frameon=False)
+    fig.legend(handles=legend, loc="outside lower center", ncol=3, fontsize=8, frameon=False)
     fig.savefig(path)
     return path
 

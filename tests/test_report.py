@@ -124,3 +124,23 @@ def test_traces_round_trip_and_misuse(tmp_path):
     assert np.array_equal(back.q, traces.q) and back.events == traces.events
     with pytest.raises(MegapickError, match="disagree in length"):
         RunTraces(np.zeros(5), np.zeros((5, 6)), np.zeros((5, 6)), np.zeros(4))
+
+
+def test_planning_is_split_by_plan_phases_and_render_time_is_not_motion():
+    b = BlockRecord(
+        id="x",
+        cls="X1-Y1-Z2",
+        success=True,
+        kpi_1_1_detection_s=0.01,
+        kpi_1_2_planning_s=2.0,
+        kpi_1_2_motion_s=3.0,
+        phases={"perception_render": 2.3, "plan_grasp": 0.5, "plan_transfer": 1.5, "approach": 1.0, "lift": 1.0},
+    )
+    run = RunRecord("s", "p", "oracle", 0, blocks_total=1, blocks=[b])
+    ((_, segs),) = timeline_segments(run)
+    plan = [(lab, d) for kind, lab, _, d in segs if kind == "planning"]
+    motion = [(lab, d) for kind, lab, _, d in segs if kind == "motion"]
+    assert [lab for lab, _ in plan] == ["grasp", "transfer"]
+    assert sum(d for _, d in plan) == pytest.approx(2.0, abs=1e-12)
+    assert [lab for lab, _ in motion] == ["approach", "lift"]  # the render time is not motion
+    assert sum(d for _, d in motion) == pytest.approx(3.0, abs=1e-12)
