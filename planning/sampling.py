@@ -1,0 +1,499 @@
+"""Sampling-based joint-space planning with OMPL 2.0.1 (nanobind bindings).
+
+``SamplingPlanner(robot, checker, config).plan(q_start, q_goal)`` returns a :class:`PlanResult`. Pipeline:
+
+1. start and goal are checked (limits, collisions: the reason names the colliding pairs);
+2. an OMPL ``SimpleSetup`` over a ``RealVectorStateSpace`` bounded by the joint limits, with the checker as
+   state validity function (and, optionally, ``sigma_min >= sigma_min_margin``). Motions are checked by
+   OMPL's discrete motion validator at ``config.resolution`` rad (L2 distance between checked states; set as
+   ``setStateValidityCheckingResolution(resolution / maximum_extent)``);
+3. ``solve(time_limit)``: RRTConnect (and the other non-optimising planners) return at the first solution;
+   asymptotically optimal planners (RRT*, BIT*, AORRTC, ...) use the whole budget and return the best path;
+4. simplification, bounded by ``simplify_time``: ``"shortcut"`` (this module's numpy shortcutting: greedy
+   vertex reduction then random shortcuts, every accepted segment checked at the planning resolution) or
+   ``"ompl"`` (``SimpleSetup.simplifySolution``); ``"auto"`` is the shortcutter, measured faster with paths
+   no longer than OMPL's (``docs/planning-benchmarks.md``);
+5. a dense re-check of the path at steps of ``recheck_resolution`` rad (L-inf: no joint moves more than that
+   between checked states). A segment that fails (it was checked only at the coarser planning resolution) is
+   re-planned once at the fine resolution; if the path still fails the status is ``RECHECK_FAILED``.
+
+OMPL's random seed is global: ``config.seed`` calls ``ompl.util.RNG.setSeed`` (OMPL honours it only before
+its first random number generator is created, so runs in one process are repeatable only for the first).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import gc
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from enum import Enum
+
+import numpy as np
+
+from planning.collision import CollisionChecker
+from planning.errors import PlanningError
+from planning.robot import RobotModel
+
+log = logging.getLogger(__name__)
+
+__all__ = ["PlanResult", "PlanStatus", "PlannerConfig", "SamplingPlanner", "path_length", "shortcut_path"]
+
+SIMPLIFIERS = ("auto", "shortcut", "ompl", "none")
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Options of a sampling-based planner.
+
+    Attributes:
+        planner: registry name (see ``planning.registry.PLANNERS``).
+        time_limit: planning budget (s); asymptotically optimal planners use all of it.
+        resolution: motion-validity step during planning (rad, L2 between checked states).
+        simplify: simplify the path found.
+        simplify_time: simplification budget (s).
+        range: planner step length (rad); None keeps OMPL's default (20 % of the space's extent).
+        sigma_min_margin: reject configurations whose Jacobian's smallest singular value is below this.
+        seed: OMPL RNG seed (global in OMPL; see the module docstring), and the seed of the shortcutter.
+        recheck_resolution: dense re-check step of the returned path (rad, L-inf), at most 0.01.
+        simplifier: "auto" | "shortcut" | "ompl" | "none".
+    """
+
+    planner: str = "rrtconnect"
+    time_limit: float = 5.0
+    resolution: float = 0.01
+    simplify: bool = True
+    simplify_time: float = 1.0
+    range: float | None = None
+    sigma_min_margin: float | None = None
+    seed: int | None = None
+    recheck_resolution: float = 0.01
+    simplifier: str = "auto"
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.time_limit) and self.time_limit > 0):
+            raise PlanningError(f"time_limit must be positive (s), got {self.time_limit}")
+        if not (np.isfinite(self.resolution) and 0 < self.resolution <= 1.0):
+            raise PlanningError(f"resolution must be in (0, 1] rad, got {self.resolution}")
+        if not (0 < self.recheck_resolution <= 0.01):
+            raise PlanningError(f"recheck_resolution must be in (0, 0.01] rad, got {self.recheck_resolution}")
+        if self.simplify_time < 0:
+            raise PlanningError(f"simplify_time must be >= 0 s, got {self.simplify_time}")
+        if self.range is not None and not self.range > 0:
+            raise PlanningError(f"range must be positive (rad) or None, got {self.range}")
+        if self.sigma_min_margin is not None and self.sigma_min_margin < 0:
+            raise PlanningError(f"sigma_min_margin must be >= 0, got {self.sigma_min_margin}")
+        if self.simplifier not in SIMPLIFIERS:
+            raise PlanningError(f"unknown simplifier '{self.simplifier}'; known: {SIMPLIFIERS}")
+
+
+class PlanStatus(Enum):
+    SOLVED = "solved"
+    TIMEOUT = "timeout"
+    START_INVALID = "start_invalid"
+    GOAL_INVALID = "goal_invalid"
+    RECHECK_FAILED = "recheck_failed"
+    ERROR = "error"
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """Outcome of a planning query.
+
+    Attributes:
+        status: see ``PlanStatus``.
+        path: (k, n) the returned (simplified, re-checked) path; empty (0, n) on failure.
+        raw_path: (k, n) the planner's path before simplification (empty if none).
+        planning_time: wall time of the OMPL solve (s).
+        simplify_time: wall time of simplification (s).
+        length: L2 joint-space length of ``path`` (rad).
+        raw_length: L2 length of ``raw_path`` (rad).
+        checks: validity checks (collision queries) spent, re-check included.
+        reason: human-readable explanation (empty when solved cleanly).
+        recheck_time: wall time of the dense re-check (s).
+        repaired: segments re-planned after failing the dense re-check.
+    """
+
+    status: PlanStatus
+    path: np.ndarray
+    raw_path: np.ndarray
+    planning_time: float
+    simplify_time: float
+    length: float
+    raw_length: float
+    checks: int
+    reason: str = ""
+    recheck_time: float = 0.0
+    repaired: int = 0
+    extras: dict = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.status is PlanStatus.SOLVED
+
+
+def path_length(path: np.ndarray) -> float:
+    """Sum of L2 norms of consecutive differences of a (k, n) path (rad)."""
+    path = np.asarray(path, dtype=float)
+    if path.shape[0] < 2:
+        return 0.0
+    return float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
+
+
+def _bisection_order(m: int) -> np.ndarray:
+    """Indices 1..m-1 ordered coarse-to-fine (midpoint first), so a blocked segment fails early."""
+    if m <= 1:
+        return np.zeros(0, dtype=int)
+    order: list[int] = []
+    seen = {0, m}
+    queue = [(0, m)]
+    while queue:
+        nxt = []
+        for a, b in queue:
+            if b - a < 2:
+                continue
+            c = (a + b) // 2
+            if c not in seen:
+                seen.add(c)
+                order.append(c)
+            nxt.append((a, c))
+            nxt.append((c, b))
+        queue = nxt
+    rest = [i for i in range(1, m) if i not in seen]
+    return np.array(order + rest, dtype=int)
+
+
+def segment_checker(valid: Callable[[np.ndarray], bool], resolution: float) -> Callable[[np.ndarray, np.ndarray], bool]:
+    """``f(a, b) -> bool``: every state on the straight segment a -> b at L-inf steps <= resolution is valid
+    (end points excluded: they are assumed checked), tested in bisection order."""
+
+    def check(a: np.ndarray, b: np.ndarray) -> bool:
+        d = b - a
+        m = int(np.ceil(np.max(np.abs(d)) / resolution - 1e-12))
+        if m <= 1:
+            return True
+        return all(valid(a + d * (i / m)) for i in _bisection_order(m))
+
+    return check
+
+
+def shortcut_path(
+    path: np.ndarray,
+    segment_ok: Callable[[np.ndarray, np.ndarray], bool],
+    rng: np.random.Generator,
+    max_time: float = 1.0,
+    max_failures: int = 20,
+    point_ok: Callable[[np.ndarray], bool] | None = None,
+) -> np.ndarray:
+    """Shorten a valid path: greedy vertex reduction, then random shortcuts between points on the path.
+
+    Args:
+        path: (k, n) collision-free path (its segments valid).
+        segment_ok: validity of a straight segment (see ``segment_checker``).
+        rng: random generator for the shortcut points.
+        max_time: budget (s).
+        max_failures: stop after this many consecutive rejected shortcuts.
+        point_ok: validity of a single state; new vertices inside segments must pass it.
+
+    Returns:
+        (m, n) path with the same end points, no longer than the input.
+    """
+    t_end = time.perf_counter() + max_time
+    path = np.asarray(path, dtype=float)
+    # greedy: from each kept vertex jump to the farthest vertex it sees directly
+    out = [path[0]]
+    i = 0
+    k = path.shape[0]
+    while i < k - 1:
+        j = k - 1
+        while j > i + 1:
+            if time.perf_counter() > t_end:
+                j = i + 1
+                break
+            if segment_ok(path[i], path[j]):
+                break
+            j -= 1
+        out.append(path[j])
+        i = j
+    p = np.array(out)
+    # random shortcuts between points inside segments (partial shortcuts)
+    fails = 0
+    while fails < max_failures and p.shape[0] >= 3 and time.perf_counter() < t_end:
+        seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+        cum = np.concatenate([[0.0], np.cumsum(seg)])
+        total = cum[-1]
+        if total <= 1e-9:
+            break
+        s1, s2 = np.sort(rng.uniform(0, total, 2))
+        i1 = int(np.clip(np.searchsorted(cum, s1, side="right") - 1, 0, len(seg) - 1))
+        i2 = int(np.clip(np.searchsorted(cum, s2, side="right") - 1, 0, len(seg) - 1))
+        if i2 - i1 < 1:
+            fails += 1
+            continue
+        a = p[i1] + (p[i1 + 1] - p[i1]) * ((s1 - cum[i1]) / max(seg[i1], 1e-12))
+        b = p[i2] + (p[i2 + 1] - p[i2]) * ((s2 - cum[i2]) / max(seg[i2], 1e-12))
+        old = (cum[i2] - s1) + (s2 - cum[i2])
+        if np.linalg.norm(b - a) >= old - 1e-9:
+            fails += 1
+            continue
+        if (point_ok is None or (point_ok(a) and point_ok(b))) and segment_ok(a, b):
+            p = np.vstack([p[: i1 + 1], a[None], b[None], p[i2 + 1 :]])
+            # drop near-duplicate vertices
+            keep = np.concatenate([[True], np.linalg.norm(np.diff(p, axis=0), axis=1) > 1e-9])
+            p = p[keep]
+            fails = 0
+        else:
+            fails += 1
+    return p
+
+
+class SamplingPlanner:
+    """An OMPL planner over the robot's joint space with the given collision checker.
+
+    Args:
+        robot: the arm (joint limits bound the space).
+        checker: collision checker (its world and attachments are used as they are at ``plan`` time).
+        config: planner options.
+    """
+
+    def __init__(self, robot: RobotModel, checker: CollisionChecker, config: PlannerConfig | None = None) -> None:
+        from planning.registry import PLANNERS
+
+        self.robot = robot
+        self.checker = checker
+        self.config = config or PlannerConfig()
+        if self.config.planner not in PLANNERS:
+            raise PlanningError(f"unknown planner '{self.config.planner}'; known: {sorted(PLANNERS)}")
+        self.spec = PLANNERS[self.config.planner]
+        self._rng = np.random.default_rng(self.config.seed)
+
+    # --- helpers ---------------------------------------------------------------------------------
+    def _validity(self) -> Callable[[np.ndarray], bool]:
+        valid = self.checker.validity_function()
+        margin = self.config.sigma_min_margin
+        if margin is None:
+            return valid
+        robot = self.robot
+
+        def valid_margin(q: np.ndarray) -> bool:
+            return valid(q) and robot.sigma_min(q) >= margin
+
+        return valid_margin
+
+    def _endpoint_problem(self, q: np.ndarray, which: str) -> str:
+        robot = self.robot
+        if not robot.within_limits(q):
+            bad = [
+                f"{robot.joint_names[i]}={q[i]:.4f} not in [{robot.lower[i]:.4f}, {robot.upper[i]:.4f}]"
+                for i in range(robot.n)
+                if q[i] < robot.lower[i] - 1e-9 or q[i] > robot.upper[i] + 1e-9
+            ]
+            return f"{which} outside joint limits: {', '.join(bad)}"
+        pairs = self.checker.colliding_pairs(q)
+        if pairs:
+            return f"{which} in collision: " + ", ".join(f"{a} - {b}" for a, b in pairs)
+        margin = self.config.sigma_min_margin
+        if margin is not None:
+            s = robot.sigma_min(q)
+            if s < margin:
+                return f"{which} too close to a singularity: sigma_min {s:.4f} < margin {margin:.4f}"
+        return ""
+
+    def _as_q(self, q, which: str) -> np.ndarray:
+        q = np.asarray(q, dtype=float)
+        if q.shape != (self.robot.n,) or not np.all(np.isfinite(q)):
+            raise PlanningError(f"{which} must be a finite array of shape ({self.robot.n},), got {q!r}")
+        return q
+
+    def _ompl_solve(
+        self,
+        q_start: np.ndarray,
+        q_goal: np.ndarray,
+        valid: Callable,
+        time_limit: float,
+        resolution: float,
+        factory: Callable | None = None,
+    ) -> tuple[np.ndarray | None, float, str, object]:
+        """Run OMPL; returns (path or None, solve seconds, reason, simplifier closure state)."""
+        from ompl import base as ob
+        from ompl import geometric as og
+
+        n = self.robot.n
+        space = ob.RealVectorStateSpace(n)
+        bounds = ob.RealVectorBounds(n)
+        for i in range(n):
+            bounds.setLow(i, float(self.robot.lower[i]))
+            bounds.setHigh(i, float(self.robot.upper[i]))
+        space.setBounds(bounds)
+        ss = og.SimpleSetup(space)
+
+        def ompl_valid(state) -> bool:
+            return valid(np.fromiter(state[0:n], dtype=float, count=n))
+
+        ss.setStateValidityChecker(ompl_valid)
+        si = ss.getSpaceInformation()
+        si.setStateValidityCheckingResolution(resolution / space.getMaximumExtent())
+        planner = (factory or self.spec.factory)(si)
+        if self.config.range is not None and hasattr(planner, "setRange"):
+            planner.setRange(float(self.config.range))
+        ss.setPlanner(planner)
+        s = space.allocState()
+        g = space.allocState()
+        s[0:n] = [float(x) for x in q_start]
+        g[0:n] = [float(x) for x in q_goal]
+        ss.setStartAndGoalStates(s, g, 1e-6)
+        t0 = time.perf_counter()
+        status = ss.solve(float(time_limit))
+        dt = time.perf_counter() - t0
+        path = None
+        reason = ""
+        if ss.haveExactSolutionPath():
+            states = ss.getSolutionPath().getStates()
+            path = np.array([st[0:n] for st in states], dtype=float)
+            path[0], path[-1] = q_start, q_goal
+        else:
+            reason = f"no exact solution within {time_limit:.3g} s (OMPL: {status})"
+        holder = (ss, si, space, planner, s, g, status)
+        return path, dt, reason, holder
+
+    @staticmethod
+    def _release(holder: object) -> None:
+        # dropping every OMPL object here (and collecting) avoids nanobind's leak report at exit
+        if holder is not None:
+            ss = holder[0]
+            with contextlib.suppress(Exception):
+                ss.clear()
+        del holder
+        gc.collect()
+
+    # --- planning --------------------------------------------------------------------------------
+    def plan(self, q_start, q_goal) -> PlanResult:
+        """Plan a collision-free joint path from ``q_start`` (n,) to ``q_goal`` (n,) (rad)."""
+        cfg = self.config
+        q_start = self._as_q(q_start, "q_start")
+        q_goal = self._as_q(q_goal, "q_goal")
+        n = self.robot.n
+        empty = np.zeros((0, n))
+        checks0 = self.checker.checks
+        t_all = time.perf_counter()
+        for q, which, st in ((q_start, "start", PlanStatus.START_INVALID), (q_goal, "goal", PlanStatus.GOAL_INVALID)):
+            why = self._endpoint_problem(q, which)
+            if why:
+                return PlanResult(st, empty, empty, 0.0, 0.0, 0.0, 0.0, self.checker.checks - checks0, why)
+        valid = self._validity()
+        if cfg.seed is not None:
+            from ompl import util as ou
+
+            ou.RNG.setSeed(int(cfg.seed))
+        fine_ok = segment_checker(valid, cfg.recheck_resolution)
+        # a direct line first: trivial problems need no sampling
+        if fine_ok(q_start, q_goal):
+            path = np.vstack([q_start, q_goal])
+            dt = time.perf_counter() - t_all
+            return self._finish(path, path, dt, 0.0, checks0, fine_ok, "direct line")
+        holder = None
+        try:
+            raw, dt, reason, holder = self._ompl_solve(q_start, q_goal, valid, cfg.time_limit, cfg.resolution)
+            if raw is None:
+                return PlanResult(
+                    PlanStatus.TIMEOUT, empty, empty, dt, 0.0, 0.0, 0.0, self.checker.checks - checks0, reason
+                )
+            t1 = time.perf_counter()
+            path = raw
+            method = "none"
+            if cfg.simplify and cfg.simplify_time > 0 and raw.shape[0] > 2:
+                method = "shortcut" if cfg.simplifier == "auto" else cfg.simplifier
+                if method == "shortcut":
+                    coarse_ok = segment_checker(valid, cfg.resolution)
+                    path = shortcut_path(raw, coarse_ok, self._rng, cfg.simplify_time, point_ok=valid)
+                elif method == "ompl":
+                    ss = holder[0]
+                    ss.simplifySolution(float(cfg.simplify_time))
+                    states = ss.getSolutionPath().getStates()
+                    path = np.array([s[0:n] for s in states], dtype=float)
+                    path[0], path[-1] = q_start, q_goal
+            simplify_time = time.perf_counter() - t1
+        except RuntimeError as exc:
+            return PlanResult(
+                PlanStatus.ERROR, empty, empty, 0.0, 0.0, 0.0, 0.0, self.checker.checks - checks0, str(exc)
+            )
+        finally:
+            self._release(holder)
+            holder = None
+        return self._finish(path, raw, dt, simplify_time, checks0, fine_ok, f"simplifier {method}")
+
+    def _finish(self, path, raw, dt, simplify_time, checks0, fine_ok, note: str) -> PlanResult:
+        cfg = self.config
+        t2 = time.perf_counter()
+        check = self.checker.check_path(path, cfg.recheck_resolution)
+        repaired = 0
+        if not check.ok and cfg.sigma_min_margin is None:
+            path, repaired, check = self._repair(path, fine_ok)
+        elif cfg.sigma_min_margin is not None and check.ok:
+            bad = [q for q in path if self.robot.sigma_min(q) < cfg.sigma_min_margin]
+            if bad:
+                check = replace(check, ok=False)
+        recheck_time = time.perf_counter() - t2
+        checks = self.checker.checks - checks0
+        if not check.ok:
+            reason = (
+                f"dense re-check at {cfg.recheck_resolution} rad failed on segment {check.first_bad_index} "
+                f"at q={np.round(check.first_bad_q, 4).tolist() if check.first_bad_q is not None else None} "
+                f"(pairs {check.pairs})"
+            )
+            return PlanResult(
+                PlanStatus.RECHECK_FAILED,
+                np.zeros((0, self.robot.n)),
+                raw,
+                dt,
+                simplify_time,
+                0.0,
+                path_length(raw),
+                checks,
+                reason,
+                recheck_time,
+                repaired,
+            )
+        return PlanResult(
+            PlanStatus.SOLVED,
+            path,
+            raw,
+            dt,
+            simplify_time,
+            path_length(path),
+            path_length(raw),
+            checks,
+            note if repaired == 0 else f"{note}; {repaired} segment(s) re-planned at the fine resolution",
+            recheck_time,
+            repaired,
+        )
+
+    def _repair(self, path: np.ndarray, fine_ok) -> tuple[np.ndarray, int, object]:
+        """Re-plan every segment that fails the fine check, with RRTConnect at the fine resolution."""
+        from planning.registry import PLANNERS
+
+        cfg = self.config
+        out = [path[0]]
+        repaired = 0
+        valid = self._validity()
+        for i in range(path.shape[0] - 1):
+            a, b = path[i], path[i + 1]
+            if fine_ok(a, b):
+                out.append(b)
+                continue
+            holder = None
+            try:
+                sub, _, _, holder = self._ompl_solve(
+                    a, b, valid, max(0.5, cfg.time_limit / 4), cfg.recheck_resolution, PLANNERS["rrtconnect"].factory
+                )
+            finally:
+                self._release(holder)
+            if sub is None:
+                out.append(b)
+                continue
+            out.extend(sub[1:])
+            repaired += 1
+        new = np.array(out)
+        return new, repaired, self.checker.check_path(new, cfg.recheck_resolution)
