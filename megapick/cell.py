@@ -1,0 +1,388 @@
+"""The pybullet work cell: table, ledge, back wall, the UR5 with its gripper, blocks and the camera.
+
+Everything is placed from the facts in ``megapick.workcell`` (the robot's mount pose is in
+its URDF). pybullet runs headless (DIRECT) unless ``gui=True``; 240 Hz steps with gravity.
+Quaternions are pybullet's (x, y, z, w) only inside this module: its API gives positions
+(3,) and rotation matrices (3, 3).
+"""
+
+from __future__ import annotations
+
+import logging
+import time as _time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pybullet as p
+
+from megapick import ARM_JOINTS, FINGER_JOINTS, ROBOT_URDF, TCP_FRAME, workcell
+from megapick.catalog import CATALOG, BlockClass
+from megapick.errors import AssetError, MegapickError
+from megapick.gripper import Gripper, GripperWait
+from megapick.sensor import CameraSpec, Frame, SimCamera, attach_renderer, overview_model, release_client
+
+log = logging.getLogger(__name__)
+
+GRAVITY = 9.81
+PAD_FRICTION = 1.0
+BLOCK_FRICTION = 0.8
+ARM_POSITION_GAIN = 0.3  # pybullet POSITION_CONTROL gains (tuned: tracking error ~0.01 rad at 3 rad/s)
+ARM_VELOCITY_GAIN = 1.0
+SETTLE_SPEED = 1e-3  # m/s (and rad/s): a block slower than this is at rest
+COLORS = {
+    "table": (0.72, 0.53, 0.34, 1.0),  # wood
+    "ledge": (0.55, 0.56, 0.58, 1.0),  # grey electronics box
+    "wall": (0.95, 0.95, 0.94, 1.0),  # white
+    "floor": (0.35, 0.36, 0.38, 1.0),
+}
+FLOOR = workcell.Box("floor", (0.5, 0.4, -0.01), (6.0, 6.0, 0.02))
+
+
+@dataclass(frozen=True)
+class CellBlock:
+    """A block in the cell: its scenario id, class, pybullet body and the placement it was spawned from."""
+
+    id: str
+    cls: str
+    body: int
+    placement: Any
+
+
+def _rotation(quat: tuple[float, ...]) -> np.ndarray:
+    return np.asarray(p.getMatrixFromQuaternion(quat), dtype=float).reshape(3, 3)
+
+
+def _quaternion(R: np.ndarray) -> tuple[float, float, float, float]:
+    """(x, y, z, w) of a rotation matrix (3, 3)."""
+    R = np.asarray(R, dtype=float)
+    u, _, vt = np.linalg.svd(R)
+    R = u @ vt
+    w = np.sqrt(max(0.0, 1.0 + R[0, 0] + R[1, 1] + R[2, 2])) / 2.0
+    x = np.sqrt(max(0.0, 1.0 + R[0, 0] - R[1, 1] - R[2, 2])) / 2.0
+    y = np.sqrt(max(0.0, 1.0 - R[0, 0] + R[1, 1] - R[2, 2])) / 2.0
+    z = np.sqrt(max(0.0, 1.0 - R[0, 0] - R[1, 1] + R[2, 2])) / 2.0
+    x = np.copysign(x, R[2, 1] - R[1, 2])
+    y = np.copysign(y, R[0, 2] - R[2, 0])
+    z = np.copysign(z, R[1, 0] - R[0, 1])
+    q = np.array([x, y, z, w])
+    return tuple(float(v) for v in q / np.linalg.norm(q))
+
+
+def _spawn_box_block(client: int, cls: BlockClass, position, rotation, color, friction: float) -> int:
+    """A plain box of the class's bounding box (used until megapick.blockbody exists)."""
+    sx, sy, sz = cls.size
+    col = p.createCollisionShape(
+        p.GEOM_BOX, halfExtents=[sx / 2, sy / 2, sz / 2], collisionFramePosition=[0, 0, sz / 2], physicsClientId=client
+    )
+    vis = p.createVisualShape(
+        p.GEOM_BOX,
+        halfExtents=[sx / 2, sy / 2, sz / 2],
+        visualFramePosition=[0, 0, sz / 2],
+        rgbaColor=list(color),
+        physicsClientId=client,
+    )
+    body = p.createMultiBody(
+        baseMass=cls.mass,
+        baseCollisionShapeIndex=col,
+        baseVisualShapeIndex=vis,
+        basePosition=list(position),
+        baseOrientation=_quaternion(rotation),
+        baseInertialFramePosition=[0, 0, sz / 2],
+        physicsClientId=client,
+    )
+    p.changeDynamics(body, -1, lateralFriction=friction, physicsClientId=client)
+    return body
+
+
+def _spawn(client: int, cls: BlockClass, position, rotation, color, friction: float) -> int:
+    try:
+        from megapick.blockbody import spawn_block
+    except ImportError:
+        return _spawn_box_block(client, cls, position, rotation, color, friction)
+    return spawn_block(client, cls, position, rotation, color=color, friction=friction)
+
+
+class Cell:
+    """The simulated work cell.
+
+    Args:
+        gui: open pybullet's viewer (real-time pacing of ``step``) instead of running headless.
+        time_step: physics step (s).
+        camera: the RGB-D camera's spec (default: the ZED2 at the reference pose, table region).
+        seed: seed of the camera noise.
+
+    Attributes:
+        client: pybullet physics client id.
+        robot: body id of the UR5 + gripper.
+        arm_joints: pybullet joint indices of ``ARM_JOINTS``, in that order.
+        finger_joints: pybullet joint indices of ``FINGER_JOINTS``.
+        tcp_link: link index of the ``tcp`` frame.
+        gripper: the gripper.
+        camera: the RGB-D camera.
+        statics: body ids of "table", "ledge", "wall", "floor".
+        blocks: scenario id -> CellBlock.
+    """
+
+    def __init__(
+        self, *, gui: bool = False, time_step: float = 1.0 / 240.0, camera: CameraSpec | None = None, seed: int = 0
+    ) -> None:
+        if not 0 < time_step <= 0.01:
+            raise MegapickError(f"time_step must be in (0, 0.01] s, got {time_step}")
+        self.gui = bool(gui)
+        self.client = p.connect(p.GUI if gui else p.DIRECT)
+        if self.client < 0:
+            raise MegapickError(
+                "pybullet could not connect (GUI needs a display)" if gui else "pybullet could not connect"
+            )
+        self.time_step = float(time_step)
+        self.sim_time = 0.0
+        self.rng = np.random.default_rng(seed)
+        c = self.client
+        # the EGL plugin only sees visual shapes created after it loads: attach it first
+        attach_renderer(c, str(getattr(camera, "renderer", "auto")) if camera is not None else "auto")
+        p.setGravity(0, 0, -GRAVITY, physicsClientId=c)
+        p.setTimeStep(self.time_step, physicsClientId=c)
+        if gui:
+            p.configureDebugVisualizer(p.COV_ENABLE_GUI, 0, physicsClientId=c)
+            p.resetDebugVisualizerCamera(1.6, 140, -30, [0.5, 0.4, 1.0], physicsClientId=c)
+
+        self.statics: dict[str, int] = {}
+        for box in (*workcell.STATIC_BOXES, FLOOR):
+            self.statics[box.name] = self._static_box(box)
+
+        if not ROBOT_URDF.is_file():
+            raise AssetError(f"robot URDF not found: {ROBOT_URDF}")
+        self.robot = p.loadURDF(
+            str(ROBOT_URDF), useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=c
+        )
+        names = {}
+        self._efforts = {}
+        for j in range(p.getNumJoints(self.robot, physicsClientId=c)):
+            info = p.getJointInfo(self.robot, j, physicsClientId=c)
+            names[info[1].decode()] = j
+            names["link:" + info[12].decode()] = j
+            self._efforts[j] = float(info[10])
+        try:
+            self.arm_joints = [names[n] for n in ARM_JOINTS]
+            self.finger_joints = [names[n] for n in FINGER_JOINTS]
+            self.tcp_link = names["link:" + TCP_FRAME]
+        except KeyError as exc:
+            raise AssetError(f"{ROBOT_URDF.name} lacks joint/link {exc}") from exc
+        self.arm_efforts = [self._efforts[j] for j in self.arm_joints]
+        for j in self.finger_joints:
+            p.changeDynamics(self.robot, j, lateralFriction=PAD_FRICTION, physicsClientId=c)
+        self.gripper = Gripper(c, self.robot, *self.finger_joints)
+        self.gripper.reset(0.07)
+        self.reset_arm(np.asarray(workcell.HOME_Q))
+
+        self.camera = SimCamera(c, camera, self.rng, clock=lambda: self.sim_time)
+        self._overview: SimCamera | None = None
+        self.blocks: dict[str, CellBlock] = {}
+        log.debug("cell ready: client %d, robot %d, camera %s", c, self.robot, self.camera.region)
+
+    # --- construction -----------------------------------------------------------------------------
+    @classmethod
+    def from_scenario(
+        cls,
+        scenario: Any,
+        seed: int | None = None,
+        gui: bool = False,
+        settle_steps: int = 300,
+        camera: CameraSpec | None = None,
+    ) -> Cell:
+        """A cell with the scenario's camera and its blocks (``scenario.layout(seed)``), settled.
+
+        Args:
+            scenario: a ``megapick.scenario.Scenario``.
+            seed: layout and noise seed; ``None`` uses the scenario's seed.
+            gui: open the viewer.
+            settle_steps: steps to let the blocks come to rest (at most; stops early when all rest).
+            camera: a camera spec to use instead of ``scenario.camera``.
+        """
+        seed = scenario.seed if seed is None else int(seed)
+        cell = cls(gui=gui, camera=scenario.camera if camera is None else camera, seed=seed)
+        try:
+            for placement in scenario.layout(seed):
+                cell.add_block(placement)
+            cell.settle(settle_steps)
+        except BaseException:
+            cell.close()
+            raise
+        return cell
+
+    def _static_box(self, box: workcell.Box) -> int:
+        c = self.client
+        half = [s / 2 for s in box.size]
+        col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=c)
+        vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=list(COLORS[box.name]), physicsClientId=c)
+        return p.createMultiBody(0, col, vis, basePosition=list(box.center), physicsClientId=c)
+
+    def add_block(self, placement: Any) -> int:
+        """Spawn a block from a ``BlockPlacement`` (id, cls, position, rotation, color); returns its body id."""
+        if placement.id in self.blocks:
+            raise MegapickError(f"a block with id {placement.id!r} is already in the cell")
+        if placement.cls not in CATALOG:
+            raise MegapickError(f"unknown block class {placement.cls!r}; known: {', '.join(CATALOG)}")
+        cls = CATALOG[placement.cls]
+        pos = np.asarray(placement.position, dtype=float)
+        R = np.asarray(placement.rotation, dtype=float)
+        if pos.shape != (3,) or R.shape != (3, 3):
+            raise MegapickError(
+                f"block {placement.id!r}: position (3,) and rotation (3, 3) needed, got {pos.shape}, {R.shape}"
+            )
+        color = tuple(placement.color) if getattr(placement, "color", None) is not None else (0.8, 0.2, 0.2, 1.0)
+        body = _spawn(self.client, cls, pos, R, color, BLOCK_FRICTION)
+        self.blocks[placement.id] = CellBlock(placement.id, cls.name, body, placement)
+        return body
+
+    def remove_block(self, block_id: str) -> None:
+        blk = self._block(block_id)
+        p.removeBody(blk.body, physicsClientId=self.client)
+        del self.blocks[block_id]
+
+    def _block(self, block_id: str) -> CellBlock:
+        try:
+            return self.blocks[block_id]
+        except KeyError:
+            raise MegapickError(f"no block {block_id!r} in the cell; blocks: {sorted(self.blocks)}") from None
+
+    # --- arm ----------------------------------------------------------------------------------------
+    def _arm_q(self, q: Any, name: str) -> np.ndarray:
+        a = np.asarray(q, dtype=float)
+        if a.shape != (len(self.arm_joints),) or not np.all(np.isfinite(a)):
+            raise MegapickError(f"{name} must be a finite array of shape ({len(self.arm_joints)},), got {q!r}")
+        return a
+
+    def reset_arm(self, q: np.ndarray) -> None:
+        """Teleport the arm to ``q`` (6,) at rest and hold it there (set-up only: no physics)."""
+        q = self._arm_q(q, "q")
+        for j, v in zip(self.arm_joints, q, strict=True):
+            p.resetJointState(self.robot, j, float(v), 0.0, physicsClientId=self.client)
+        self.command_arm(q, np.zeros_like(q))
+
+    def arm_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Arm joint positions (6,) (rad) and velocities (6,) (rad/s)."""
+        st = p.getJointStates(self.robot, self.arm_joints, physicsClientId=self.client)
+        return np.array([s[0] for s in st]), np.array([s[1] for s in st])
+
+    def command_arm(self, q: np.ndarray, qd: np.ndarray) -> None:
+        """Position control towards ``q`` (6,) with velocity feed-forward ``qd`` (6,), URDF efforts as limits.
+
+        Call once per simulation step, before ``step()``, with the trajectory's sample at the time
+        the step ends (``sim_time + time_step``): after the step the arm is at ``q``. pybullet's
+        motor integrates the feed-forward velocity over the step, so the position target handed
+        to it is ``q - qd * time_step``. Measured: 0.3 mrad worst error on a 1 rad min-jerk move
+        of every joint in 0.8 s (2.3 rad/s peak), free arm.
+        """
+        q = self._arm_q(q, "q")
+        qd = self._arm_q(qd, "qd")
+        n = len(self.arm_joints)
+        p.setJointMotorControlArray(
+            self.robot,
+            self.arm_joints,
+            p.POSITION_CONTROL,
+            targetPositions=(q - qd * self.time_step).tolist(),
+            targetVelocities=qd.tolist(),
+            forces=self.arm_efforts,
+            positionGains=[ARM_POSITION_GAIN] * n,
+            velocityGains=[ARM_VELOCITY_GAIN] * n,
+            physicsClientId=self.client,
+        )
+
+    def tcp_pose(self) -> np.ndarray:
+        """World pose (4, 4) of the ``tcp`` frame."""
+        return self.link_pose(self.tcp_link)
+
+    def link_pose(self, link: int) -> np.ndarray:
+        """World pose (4, 4) of a robot link frame."""
+        st = p.getLinkState(self.robot, link, computeForwardKinematics=True, physicsClientId=self.client)
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = _rotation(st[5]), st[4]
+        return T
+
+    # --- simulation ---------------------------------------------------------------------------------
+    def step(self, n: int = 1) -> None:
+        """Advance the simulation ``n`` steps (paced to real time in the GUI)."""
+        for _ in range(int(n)):
+            t0 = _time.perf_counter()
+            p.stepSimulation(physicsClientId=self.client)
+            self.sim_time += self.time_step
+            if self.gui:
+                rest = self.time_step - (_time.perf_counter() - t0)
+                if rest > 0:
+                    _time.sleep(rest)
+
+    def settle(self, max_steps: int = 300, min_steps: int = 24) -> int:
+        """Step until every block is at rest (or ``max_steps``); returns the steps taken."""
+        for i in range(1, int(max_steps) + 1):
+            self.step()
+            if i >= min_steps and i % 12 == 0 and self._blocks_at_rest():
+                return i
+        return int(max_steps)
+
+    def _blocks_at_rest(self) -> bool:
+        for blk in self.blocks.values():
+            v, w = p.getBaseVelocity(blk.body, physicsClientId=self.client)
+            if max(np.abs(v).max(), np.abs(w).max()) > SETTLE_SPEED:
+                return False
+        return True
+
+    def wait_gripper(self, timeout: float = 1.5) -> GripperWait:
+        """Step (holding the arm's last command) until the fingers stop; see ``Gripper.wait``."""
+        return self.gripper.wait(self.step, timeout, self.time_step)
+
+    # --- queries ------------------------------------------------------------------------------------
+    def block_pose(self, block_id: str) -> tuple[np.ndarray, np.ndarray]:
+        """World position (3,) of the block frame (bottom-face centre) and rotation (3, 3) world <- block."""
+        return self.body_pose(self._block(block_id).body)
+
+    def body_pose(self, body: int) -> tuple[np.ndarray, np.ndarray]:
+        """Position (3,) and rotation (3, 3) of a body's frame (its inertial offset undone)."""
+        c = self.client
+        pos, orn = p.getBasePositionAndOrientation(body, physicsClientId=c)
+        info = p.getDynamicsInfo(body, -1, physicsClientId=c)
+        R_com = _rotation(orn)
+        R_loc = _rotation(info[4])
+        R = R_com @ R_loc.T
+        t = np.asarray(pos) - R @ np.asarray(info[3])
+        return t, R
+
+    def contacts(self, a: int, b: int | None = None) -> list:
+        """pybullet contact points of body ``a`` (with body ``b`` if given)."""
+        if b is None:
+            return list(p.getContactPoints(bodyA=a, physicsClientId=self.client))
+        return list(p.getContactPoints(bodyA=a, bodyB=b, physicsClientId=self.client))
+
+    def static_boxes(self) -> tuple[workcell.Box, ...]:
+        """Table, ledge and wall, for the planning collision world."""
+        return workcell.STATIC_BOXES
+
+    def capture(self, noise: bool = True) -> Frame:
+        """A frame of the RGB-D camera at the current simulation time."""
+        return self.camera.capture(noise=noise)
+
+    def overview_camera(self, width: int = 1280, height: int = 720) -> SimCamera:
+        """A wide noise-free camera in front of the table that shows the robot and the blocks."""
+        if self._overview is None or self._overview.model.width != width or self._overview.model.height != height:
+            self._overview = SimCamera(
+                self.client,
+                self.camera.spec,
+                self.rng,
+                model=overview_model(width, height),
+                clock=lambda: self.sim_time,
+            )
+        return self._overview
+
+    def close(self) -> None:
+        """Disconnect from pybullet (idempotent)."""
+        if self.client is not None and self.client >= 0 and p.isConnected(self.client):
+            release_client(self.client)
+            p.disconnect(physicsClientId=self.client)
+        self.client = -1
+
+    def __enter__(self) -> Cell:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
