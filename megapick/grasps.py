@@ -73,7 +73,7 @@ class GraspConfig:
     min_clearance: float = 0.006
     fingertip_height: float = 0.0055
     pad_top_margin: float = 0.002
-    approach_height: float = 0.12
+    approach_height: float = 0.10
     place_lift: float = 0.001
     sigma_min_margin: float = 0.02
     w_sigma: float = 5.0
@@ -330,8 +330,18 @@ class GraspPlanner:
         if not good:
             best = max(ok, key=lambda r: self.robot.sigma_min(r.q))
             return None, self.robot.sigma_min(best.q), f"singular: sigma_min {self.robot.sigma_min(best.q):.4f}"
-        r = min(good, key=lambda r: joint_distance(r.q, q_seed))
+        # IK branches are separated by singularities, which the planners keep away from (sigma_min margin):
+        # prefer a solution that the straight joint-space line from q_seed reaches without nearing one
+        same = [r for r in good if self.same_branch(q_seed, r.q)]
+        r = min(same or good, key=lambda r: joint_distance(r.q, q_seed))
         return np.asarray(r.q, dtype=float), self.robot.sigma_min(r.q), ""
+
+    def same_branch(self, q_a: np.ndarray, q_b: np.ndarray, samples: int = 24) -> bool:
+        """Whether the straight joint line from q_a to q_b keeps ``sigma_min`` above the margin (same IK branch)."""
+        for s in np.linspace(0.0, 1.0, samples):
+            if self.robot.sigma_min((1 - s) * np.asarray(q_a) + s * np.asarray(q_b)) < self.config.sigma_min_margin:
+                return False
+        return True
 
     def _near(self, T: np.ndarray, q_seed: np.ndarray) -> tuple[np.ndarray | None, float]:
         """IK nearest to q_seed (same branch): used for the pose above a grasp."""

@@ -1,0 +1,624 @@
+"""Motion of one pick-and-place: the segments, each planned and timed.
+
+Segments, in order:
+
+1. ``approach``: from the current configuration to the pose above the block (free move, fingers opening);
+2. ``descend``: straight down to the grasp (Cartesian);
+3. ``close``: the gripper closes with the scenario's force;
+4. ``lift``: straight up (Cartesian, holding the block);
+5. ``transfer``: to the pose above the place pose (free move, holding);
+6. ``place``: straight down to the release pose (Cartesian, holding);
+7. ``open``: the gripper opens;
+8. ``retreat``: straight up.
+
+With a sampling planner (``rrtconnect``, ``aorrtc``, ...) the free moves are OMPL paths in joint space,
+collision-checked against the table, ledge, wall and the other blocks (the held block attached to the
+tool during the transfer); every path is timed with TOPP-RA under the scenario's limits (acceleration
+scaled by ``holding_acceleration_scale`` while holding) and the timed trajectory is re-checked densely.
+With ``seed-linear`` every move is the seed's straight tool-space line (0.3 m/s free, 0.1 m/s near the
+blocks, free moves via the checkpoint on the goal's side), not collision-checked, as the seed did.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any
+
+import numpy as np
+
+from megapick import ROBOT_SRDF, ROBOT_URDF, TCP_FRAME
+from megapick.catalog import CATALOG
+from megapick.errors import MegapickError
+from megapick.grasps import GraspChoice, GraspConfig, GraspPlanner, above, pose, rot_z
+from megapick.planners import PlannerSpec
+from megapick.sensing import DetectedBlock
+
+log = logging.getLogger(__name__)
+
+FINGER_JOINTS_LOCKED = ("left_finger_joint", "right_finger_joint")
+
+
+class MotionStatus(Enum):
+    """Outcome of planning one pick-and-place."""
+
+    OK = "ok"
+    NO_GRASP = "no_grasp"
+    PLAN_FAILED = "plan_failed"
+    CARTESIAN_FAILED = "cartesian_failed"
+    TIMING_FAILED = "timing_failed"
+    COLLISION = "collision"
+
+
+@dataclass(frozen=True)
+class MotionConfig:
+    """Settings of the pick-and-place motion.
+
+    Attributes:
+        cartesian_step: tool step of the straight segments (m).
+        sigma_min_margin: smallest ``sigma_min`` accepted along straight segments.
+        block_padding: the other blocks' bounding boxes are grown by this on every side in the planning world (m).
+        check_resolution: joint-space resolution of path and timed-trajectory re-checks (rad).
+        recheck_rate: rate at which timed trajectories are sampled for the re-check (Hz).
+        target_keepout: blocks within this xy distance of the target are the stack below it, left out of the
+            world for the place descent and the retreat (m).
+        simplify_time: OMPL simplification budget (s).
+        seed_free_speed: seed-linear tool speed of free moves (m/s).
+        seed_near_speed: seed-linear tool speed near the blocks (m/s).
+        seed_approach_height: seed-linear height of the poses above the grasp and the release (m); the seed
+            approached a block at z 0.92 from z 1.1.
+    """
+
+    cartesian_step: float = 0.005
+    sigma_min_margin: float = 0.02
+    block_padding: float = 0.003
+    check_resolution: float = 0.01
+    recheck_rate: float = 100.0
+    target_keepout: float = 0.03
+    simplify_time: float = 0.3
+    seed_free_speed: float = 0.3
+    seed_near_speed: float = 0.1
+    seed_approach_height: float = 0.18
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One step of a pick-and-place.
+
+    Attributes:
+        name: ``approach``, ``descend``, ``close``, ``lift``, ``transfer``, ``place``, ``open`` or ``retreat``.
+        trajectory: timed joint trajectory (``None`` for gripper steps).
+        gripper: ``"open"`` or ``"close"`` for gripper steps; for moves, a gripper command issued as the move
+            starts (``"open"`` on the approach), else ``None``.
+        opening: finger opening for ``open`` (m).
+        holding: the block is in the fingers during this segment.
+        planning_s: wall time spent planning and timing it (s).
+        path_length: joint-space length of the timed path (rad).
+        min_sigma: smallest ``sigma_min`` along it.
+    """
+
+    name: str
+    trajectory: Any = None
+    gripper: str | None = None
+    opening: float = 0.0
+    holding: bool = False
+    planning_s: float = 0.0
+    path_length: float = 0.0
+    min_sigma: float = math.nan
+    path: np.ndarray | None = None  # (k, 6) geometric path (straight segments), for reuse in reverse
+
+    @property
+    def duration(self) -> float:
+        return float(self.trajectory.duration) if self.trajectory is not None else 0.0
+
+
+@dataclass(frozen=True)
+class MotionPlan:
+    """A planned pick-and-place: segments in order, with status and reason."""
+
+    status: MotionStatus
+    segments: tuple[Segment, ...] = ()
+    grasp: GraspChoice | None = None
+    reason: str = ""
+    planning_s: float = 0.0
+    target: np.ndarray | None = None
+    target_yaw: float = 0.0
+    timings: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.status is MotionStatus.OK
+
+    @property
+    def path_length(self) -> float:
+        return float(sum(s.path_length for s in self.segments))
+
+    @property
+    def min_sigma(self) -> float:
+        vals = [s.min_sigma for s in self.segments if not math.isnan(s.min_sigma)]
+        return float(min(vals)) if vals else math.nan
+
+    @property
+    def motion_time(self) -> float:
+        """Sum of the timed segments' durations (s) (gripper waits excluded)."""
+        return float(sum(s.duration for s in self.segments))
+
+
+def _ok(result: Any) -> bool:
+    """True when a planning-library result succeeded (``ok`` property or an OK-like status)."""
+    ok = getattr(result, "ok", None)
+    if ok is not None:
+        return bool(ok)
+    status = getattr(result, "status", None)
+    return getattr(status, "name", str(status)).upper() in ("OK", "SUCCESS", "SOLVED", "CONVERGED", "REACHED")
+
+
+def path_length(q: np.ndarray) -> float:
+    """Joint-space length (rad) of a path (k, n): sum of the 2-norms of its steps."""
+    q = np.asarray(q, dtype=float)
+    if q.shape[0] < 2:
+        return 0.0
+    return float(np.linalg.norm(np.diff(q, axis=0), axis=1).sum())
+
+
+def sampled(trajectory: Any, rate: float = 250.0) -> Any:
+    """The trajectory resampled into a ``SampledTrajectory`` (cubic Hermite through exact positions and velocities).
+
+    TOPP-RA's splines are slow to evaluate one time at a time (a few ms per call); the executor samples every
+    physics step, so every timed segment is converted once.
+    """
+    from planning.trajectory import SampledTrajectory
+
+    if isinstance(trajectory, SampledTrajectory) or trajectory.duration <= 0:
+        return trajectory
+    t, q, qd, _ = trajectory.sample_uniform(rate)
+    return SampledTrajectory(t, q, qd)
+
+
+def reversed_trajectory(trajectory: Any, rate: float = 250.0) -> Any:
+    """The trajectory played backwards (q(T - t), -qd(T - t)) as a ``SampledTrajectory``."""
+    from planning.trajectory import SampledTrajectory
+
+    t, q, qd, _ = trajectory.sample_uniform(rate)
+    T = t[-1]
+    return SampledTrajectory(T - t[::-1], q[::-1], -qd[::-1])
+
+
+def make_limits(robot_limits: Any, n: int = 6, acceleration_scale: float = 1.0) -> Any:
+    """``planning.timing.Limits`` from a scenario's ``RobotLimits`` (scalars broadcast to n joints)."""
+    from planning.timing import Limits
+
+    def vec(x: Any) -> np.ndarray:
+        return np.broadcast_to(np.asarray(x, dtype=float), (n,)).copy()
+
+    jerk = getattr(robot_limits, "jerk", None)
+    return Limits(
+        velocity=vec(robot_limits.velocity),
+        acceleration=vec(robot_limits.acceleration) * float(acceleration_scale),
+        jerk=None if jerk is None else vec(jerk),
+    )
+
+
+class ArmModels:
+    """The arm's planning models with the fingers at a given opening (cached per 0.5 mm)."""
+
+    def __init__(self) -> None:
+        from planning.robot import RobotModel
+
+        self._cls = RobotModel
+        self._cache: dict[int, Any] = {}
+        self.base = self.with_opening(0.0)
+
+    def with_opening(self, opening: float) -> Any:
+        """A ``RobotModel`` (tool frame tcp) whose fingers are locked at ``opening`` (m, both fingers together)."""
+        key = int(round(max(0.0, min(opening, 0.075)) / 0.0005))
+        if key not in self._cache:
+            half = key * 0.0005 / 2
+            self._cache[key] = self._cls(
+                ROBOT_URDF, ROBOT_SRDF, tool_frame=TCP_FRAME, locked=dict.fromkeys(FINGER_JOINTS_LOCKED, half)
+            )
+        return self._cache[key]
+
+
+class Scene:
+    """The planning collision world: static boxes of the cell plus the detected blocks as padded boxes.
+
+    Args:
+        static_boxes: ``workcell.Box`` items (table, ledge, wall).
+        blocks: detected blocks (obstacles unless excluded per query).
+        models: arm models per finger opening.
+        padding: growth of the blocks' boxes (m).
+    """
+
+    def __init__(
+        self, static_boxes: Sequence[Any], blocks: Sequence[DetectedBlock], models: ArmModels, padding: float = 0.003
+    ) -> None:
+        self.static_boxes = tuple(static_boxes)
+        self.blocks = list(blocks)
+        self.models = models
+        self.padding = float(padding)
+
+    def world(self, exclude: Sequence[DetectedBlock] = ()) -> Any:
+        """A ``CollisionWorld`` with the static boxes and every block not in ``exclude`` (compared by identity)."""
+        from planning.collision import CollisionWorld
+
+        w = CollisionWorld()
+        for b in self.static_boxes:
+            w.add_box(b.name, tuple(b.size), pose(np.eye(3), b.center))
+        ex = {id(b) for b in exclude}
+        for i, b in enumerate(self.blocks):
+            if id(b) in ex:
+                continue
+            size = np.asarray(CATALOG[b.cls].size, dtype=float)
+            centre = pose(rot_z(b.yaw), b.position) @ pose(np.eye(3), [0.0, 0.0, size[2] / 2])
+            w.add_box(f"block{i}_{b.key}", tuple(size + 2 * self.padding), centre)
+        return w
+
+    def checker(
+        self, opening: float, exclude: Sequence[DetectedBlock] = (), held: tuple[str, np.ndarray] | None = None
+    ) -> Any:
+        """A ``CollisionChecker``, fingers at ``opening``; ``held`` = (class, T_tcp_block) attaches the block."""
+        from planning.collision import CollisionChecker
+
+        checker = CollisionChecker(self.models.with_opening(opening), self.world(exclude))
+        if held is not None:
+            cls_name, T_tcp_block = held
+            size = np.asarray(CATALOG[cls_name].size, dtype=float)
+            T = T_tcp_block @ pose(np.eye(3), [0.0, 0.0, size[2] / 2])
+            checker.attach("held_block", [("box", tuple(size), T)])
+        return checker
+
+
+class MotionPlanner:
+    """Plans the segments of one pick-and-place with the selected planner.
+
+    Args:
+        spec: the application planner (``megapick.planners``).
+        robot_limits: the scenario's ``RobotLimits``.
+        static_boxes: the cell's table, ledge and wall (``Cell.static_boxes()``).
+        config: motion settings.
+        grasp_config: grasp settings.
+        models: shared arm models (built if ``None``).
+        seed: seed of the sampling planners and the IK restarts.
+    """
+
+    _ompl_seeded = False  # OMPL's RNG is process-wide: seeded once
+
+    def __init__(
+        self,
+        spec: PlannerSpec,
+        robot_limits: Any,
+        static_boxes: Sequence[Any],
+        config: MotionConfig | None = None,
+        grasp_config: GraspConfig | None = None,
+        models: ArmModels | None = None,
+        seed: int = 0,
+    ) -> None:
+        from planning.ik import IKConfig, IKSolver
+
+        self.spec = spec
+        self.config = config or MotionConfig()
+        if grasp_config is None:
+            grasp_config = GraspConfig(sigma_min_margin=self.config.sigma_min_margin)
+            if spec.kind == "seed-linear":
+                grasp_config = dataclasses.replace(grasp_config, approach_height=self.config.seed_approach_height)
+        self.grasp_config = grasp_config
+        self.models = models or ArmModels()
+        self.robot = self.models.base
+        self.static_boxes = tuple(static_boxes)
+        self.seed = int(seed)
+        self.ik = IKSolver(
+            self.robot, IKConfig(seed=self.seed, sigma_min_margin=self.config.sigma_min_margin), frame=TCP_FRAME
+        )
+        scale = float(getattr(robot_limits, "holding_acceleration_scale", 1.0))
+        self.limits = make_limits(robot_limits, self.robot.n)
+        self.holding_limits = make_limits(robot_limits, self.robot.n, scale)
+        self._baseline = None
+        self._calls = 0
+        if spec.kind == "seed-linear":
+            from planning.baseline import SeedLinearConfig, SeedLinearPlanner
+
+            self._baseline = SeedLinearPlanner(
+                self.robot,
+                SeedLinearConfig(free_speed=self.config.seed_free_speed, near_speed=self.config.seed_near_speed),
+            )
+        elif spec.kind != "sampling":
+            raise MegapickError(f"planner {spec.name!r} has an unknown kind {spec.kind!r}")
+
+    def warm_up(self) -> float:
+        """Load and exercise the solvers once (imports, CasADi graphs, OMPL, TOPP-RA), so that the first
+        block's planning time measures planning, not start-up. Returns the wall time spent (s)."""
+        t0 = time.perf_counter()
+        q = np.asarray(self.robot.home, dtype=float)
+        self.ik.solve(self.robot.fk(q), q_current=q)
+        self._time(np.vstack([q, q + 0.05]), holding=False)
+        if self._baseline is None:
+            import planning.registry  # noqa: F401 - loads OMPL
+        return time.perf_counter() - t0
+
+    # --- helpers ---------------------------------------------------------------------------------
+    def _sigma_along(self, q: np.ndarray) -> float:
+        step = max(1, len(q) // 40)
+        qs = list(q[::step]) + [q[-1]]
+        return float(min(self.robot.sigma_min(x) for x in qs))
+
+    def _time(self, path: np.ndarray, holding: bool) -> tuple[Any, str]:
+        from planning.timing import retime
+
+        path = np.asarray(path, dtype=float)
+        if path.shape[0] < 2 or path_length(path) < 1e-6:
+            from planning.trajectory import SampledTrajectory
+
+            q = path[0]
+            return SampledTrajectory(np.array([0.0, 0.02]), np.vstack([q, q]), np.zeros((2, len(q)))), ""
+        res = retime(path, self.holding_limits if holding else self.limits)
+        if not _ok(res) or res.trajectory is None:
+            return None, f"TOPP-RA failed: {getattr(res, 'reason', res)}"
+        return sampled(res.trajectory), ""
+
+    def _recheck(self, trajectory: Any, checker: Any) -> tuple[bool, str]:
+        if checker is None:
+            return True, ""
+        _, q, _, _ = trajectory.sample_uniform(self.config.recheck_rate)
+        chk = checker.check_path(q, resolution=self.config.check_resolution)
+        if not chk.ok:
+            bad = chk.first_bad_q
+            pairs = checker.colliding_pairs(bad) if bad is not None else []
+            return False, f"timed trajectory collides at index {chk.first_bad_index}: {pairs[:3]}"
+        return True, ""
+
+    def _cartesian(
+        self, name: str, q_start: np.ndarray, T_goal: np.ndarray, holding: bool, checker: Any
+    ) -> tuple[Segment | None, str]:
+        """A straight tool-space segment, timed (TOPP-RA or the seed's constant speed)."""
+        from planning.cartesian import straight_line
+
+        t0 = time.perf_counter()
+        if self._baseline is not None:
+            res = self._baseline.move_linear(q_start, T_goal, self.config.seed_near_speed)
+            if not _ok(res):
+                return None, f"{name}: seed straight line failed: {res.reason}"
+            traj = res.trajectory
+            _, q, _, _ = traj.sample_uniform(50.0)
+            return Segment(
+                name,
+                traj,
+                holding=holding,
+                planning_s=time.perf_counter() - t0,
+                path_length=path_length(q),
+                min_sigma=self._sigma_along(q),
+            ), ""
+        res = straight_line(
+            self.robot,
+            self.ik,
+            q_start,
+            T_goal,
+            step=self.config.cartesian_step,
+            sigma_min_margin=self.config.sigma_min_margin,
+        )
+        if not _ok(res):
+            return None, f"{name}: straight line failed: {res.reason}"
+        path = np.asarray(res.path, dtype=float)
+        if checker is not None:
+            chk = checker.check_path(path, resolution=self.config.check_resolution)
+            if not chk.ok:
+                return None, f"{name}: straight line collides: {checker.colliding_pairs(chk.first_bad_q)[:3]}"
+        traj, why = self._time(path, holding)
+        if traj is None:
+            return None, f"{name}: {why}"
+        return Segment(
+            name,
+            traj,
+            holding=holding,
+            planning_s=time.perf_counter() - t0,
+            path_length=path_length(path),
+            min_sigma=self._sigma_along(path),
+            path=path,
+        ), ""
+
+    def _reverse(self, name: str, of: Segment, holding: bool, checker: Any) -> tuple[Segment | None, str]:
+        """The straight segment ``of`` travelled backwards (lift = reversed descent, retreat = reversed place).
+
+        The path is checked again in this segment's collision world; its timing is the time-reversed
+        trajectory when the limits are the same, else TOPP-RA under this segment's limits.
+        """
+        t0 = time.perf_counter()
+        path = of.path[::-1].copy()
+        if checker is not None:
+            chk = checker.check_path(path, resolution=self.config.check_resolution)
+            if not chk.ok:
+                return None, f"{name}: straight line collides: {checker.colliding_pairs(chk.first_bad_q)[:3]}"
+        same = holding == of.holding or np.allclose(self.limits.acceleration, self.holding_limits.acceleration)
+        if same:
+            traj = reversed_trajectory(of.trajectory)
+        else:
+            traj, why = self._time(path, holding)
+            if traj is None:
+                return None, f"{name}: {why}"
+        return Segment(
+            name,
+            traj,
+            holding=holding,
+            planning_s=time.perf_counter() - t0,
+            path_length=of.path_length,
+            min_sigma=of.min_sigma,
+            path=path,
+        ), ""
+
+    def _free(
+        self, name: str, q_start: np.ndarray, q_goal: np.ndarray, T_goal: np.ndarray, holding: bool, checker: Any
+    ) -> tuple[Segment | None, str]:
+        """A free move: OMPL path + TOPP-RA (sampling planners) or the seed's checkpoint transfer."""
+        t0 = time.perf_counter()
+        if self._baseline is not None:
+            res = self._baseline.transfer(q_start, T_goal)
+            if not _ok(res):
+                return None, f"{name}: seed transfer failed: {res.reason}"
+            traj = res.trajectory
+            _, q, _, _ = traj.sample_uniform(50.0)
+            return Segment(
+                name,
+                traj,
+                holding=holding,
+                planning_s=time.perf_counter() - t0,
+                path_length=path_length(q),
+                min_sigma=self._sigma_along(q),
+            ), ""
+        from planning.registry import make_planner
+
+        self._calls += 1
+        planner = make_planner(
+            self.spec.library_name,
+            checker.robot,
+            checker,
+            time_limit=self.spec.time_limit,
+            simplify=self.spec.simplify,
+            simplify_time=self.config.simplify_time,
+            resolution=self.config.check_resolution,
+            # OMPL's RNG is global and can only be seeded before its first use: seed the first plan only
+            seed=self.seed if self._calls == 1 and not MotionPlanner._ompl_seeded else None,
+            sigma_min_margin=self.config.sigma_min_margin,
+        )
+        MotionPlanner._ompl_seeded = True
+        res = planner.plan(np.asarray(q_start, dtype=float), np.asarray(q_goal, dtype=float))
+        if not _ok(res):
+            return (
+                None,
+                f"{name}: {self.spec.name} found no path ({getattr(res.status, 'name', res.status)}: {res.reason})",
+            )
+        path = np.asarray(res.path, dtype=float)
+        traj, why = self._time(path, holding)
+        if traj is None:
+            return None, f"{name}: {why}"
+        ok, why = self._recheck(traj, checker)
+        if not ok:
+            # the spline strayed from the checked segments: densify the path and time it again
+            from planning.collision import densify
+
+            dense, _ = densify(path, 0.02)
+            traj, why2 = self._time(dense, holding)
+            if traj is None:
+                return None, f"{name}: {why2}"
+            ok, why = self._recheck(traj, checker)
+            if not ok:
+                return None, f"{name}: {why}"
+        _, q, _, _ = traj.sample_uniform(50.0)
+        return Segment(
+            name,
+            traj,
+            holding=holding,
+            planning_s=time.perf_counter() - t0,
+            path_length=path_length(q),
+            min_sigma=self._sigma_along(q),
+        ), ""
+
+    # --- the plan --------------------------------------------------------------------------------
+    def plan(
+        self,
+        q_start: np.ndarray,
+        block: DetectedBlock,
+        others: Sequence[DetectedBlock],
+        target: np.ndarray,
+        target_yaw: float,
+    ) -> MotionPlan:
+        """Plan the whole pick-and-place of ``block``.
+
+        Args:
+            q_start: (6,) current arm configuration.
+            block: the block to pick (its detected pose).
+            others: every other detected block (obstacles).
+            target: (3,) bottom-face centre at the destination, stack height included (m).
+            target_yaw: destination yaw (rad).
+        """
+        t0 = time.perf_counter()
+        timings: dict[str, float] = {}
+        q_start = np.asarray(q_start, dtype=float)
+        target = np.asarray(target, dtype=float)
+        scene = Scene(self.static_boxes, [block, *others], self.models, self.config.block_padding)
+        sampling = self._baseline is None
+
+        def fail(status: MotionStatus, reason: str, grasp: GraspChoice | None = None) -> MotionPlan:
+            return MotionPlan(status, (), grasp, reason, time.perf_counter() - t0, target, target_yaw, timings)
+
+        checkers: dict[float, Any] = {}
+
+        def open_checker(opening: float) -> Any:
+            if opening not in checkers:
+                checkers[opening] = scene.checker(opening, exclude=[block])
+            return checkers[opening]
+
+        gp = GraspPlanner(self.robot, self.ik, open_checker if sampling else None, self.grasp_config)
+        choice = gp.choose(block.cls, block.position, block.yaw, target, target_yaw, q_start, block.resting)
+        timings["grasp"] = choice.compute_time
+        if not choice.ok:
+            return fail(MotionStatus.NO_GRASP, choice.reason, choice)
+        g, p = choice.pick, choice.place
+        cand = g.candidate
+        T_grasp, T_place = cand.T_tcp, p.T_tcp
+        h = self.grasp_config.approach_height
+        T_above_pick, T_above_place = above(T_grasp, h), above(T_place, h)
+        T_tcp_block = np.linalg.inv(cand.T_block_tcp)
+        near_target = [
+            b for b in others if np.linalg.norm(np.asarray(b.position)[:2] - target[:2]) < self.config.target_keepout
+        ]
+
+        segs: list[Segment] = []
+        if sampling:
+            approach_checker = scene.checker(cand.opening)  # every block, the target block too
+            descend_checker = open_checker(cand.opening)
+            # the held block starts (lift) and ends (place) on its support: those two may touch the table
+            lift_checker = scene.checker(cand.width, exclude=[block], held=(block.cls, T_tcp_block))
+            lift_checker.allow("held_block", "table")
+            hold_checker = scene.checker(cand.width, exclude=[block], held=(block.cls, T_tcp_block))
+            place_checker = scene.checker(cand.width, exclude=[block, *near_target], held=(block.cls, T_tcp_block))
+            place_checker.allow("held_block", "table")
+            retreat_checker = scene.checker(cand.opening, exclude=[block, *near_target])
+        else:
+            approach_checker = descend_checker = lift_checker = hold_checker = place_checker = retreat_checker = None
+
+        steps = [
+            ("approach", "free", g.q_above, T_above_pick, False, approach_checker),
+            ("descend", "line", None, T_grasp, False, descend_checker),
+            ("close", "gripper", None, None, False, None),
+            ("lift", "reverse" if sampling else "line", "descend", T_above_pick, True, lift_checker),
+            ("transfer", "free", p.q_above, T_above_place, True, hold_checker),
+            ("place", "line", None, T_place, True, place_checker),
+            ("open", "gripper", None, None, False, None),
+            ("retreat", "reverse" if sampling else "line", "place", T_above_place, False, retreat_checker),
+        ]
+        q = q_start
+        for name, kind, q_goal, T_goal, holding, checker in steps:
+            ts = time.perf_counter()
+            if kind == "gripper":
+                segs.append(Segment(name, None, gripper=name, opening=cand.opening, holding=(name == "close")))
+                continue
+            if kind == "free":
+                seg, why = self._free(name, q, q_goal, T_goal, holding, checker)
+                status = MotionStatus.PLAN_FAILED
+            elif kind == "reverse":
+                seg, why = self._reverse(name, next(x for x in segs if x.name == q_goal), holding, checker)
+                status = MotionStatus.CARTESIAN_FAILED
+            else:
+                seg, why = self._cartesian(name, q, T_goal, holding, checker)
+                status = MotionStatus.CARTESIAN_FAILED
+            timings[name] = time.perf_counter() - ts
+            if seg is None:
+                return fail(status, why, choice)
+            if name == "approach":
+                seg = dataclasses.replace(seg, gripper="open", opening=cand.opening)
+            segs.append(seg)
+            q = seg.trajectory.end
+        total = time.perf_counter() - t0
+        log.debug(
+            "planned %s with %s in %.3f s: %s",
+            block.key,
+            self.spec.name,
+            total,
+            {k: round(v, 4) for k, v in timings.items()},
+        )
+        return MotionPlan(MotionStatus.OK, tuple(segs), choice, "", total, target, target_yaw, timings)

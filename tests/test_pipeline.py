@@ -1,0 +1,94 @@
+"""End-to-end runs of the pipeline (megapick.pipeline, `megapick run`), measured in the simulator."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from megapick.errors import MegapickError
+from megapick.planners import PLANNERS, get_planner
+
+
+def one_block(cls: str, x: float = 0.30, y: float = 0.55, yaw: float = 0.5):
+    from megapick.scenario import parse_scenario
+
+    return parse_scenario(
+        {
+            "version": 1,
+            "name": f"one-{cls}",
+            "seed": 0,
+            "blocks": [{"class": cls, "id": "b", "pose": {"x": x, "y": y, "yaw": yaw}}],
+        },
+        source=f"<test one-{cls}>",
+    )
+
+
+def test_planner_registry() -> None:
+    assert {"seed-linear", "rrtconnect"} <= set(PLANNERS)
+    assert any(p.optimizing and p.time_limit > 0 for p in PLANNERS.values())
+    from planning.registry import PLANNERS as LIBRARY
+
+    for p in PLANNERS.values():
+        if p.kind == "sampling":
+            assert p.library_name in LIBRARY, p.name
+    with pytest.raises(MegapickError, match="known planners: seed-linear"):
+        get_planner("teleport")
+
+
+def test_cli_unknown_planner_exits_2(repo: Path, capsys) -> None:
+    from megapick.cli import main
+
+    rc = main(["run", str(repo / "scenarios" / "assignment1.yaml"), "--planner", "teleport"])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert "teleport" in err and "rrtconnect" in err
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("planner", ["rrtconnect", "seed-linear"])
+@pytest.mark.parametrize("cls", ["X1-Y1-Z2", "X2-Y2-Z2", "X1-Y3-Z2-FILLET"])
+def test_one_block_reaches_its_target(cls: str, planner: str, tmp_path: Path) -> None:
+    from megapick.kpi import validate_kpis
+    from megapick.pipeline import run_scenario
+
+    scenario = one_block(cls)
+    events = []
+    rec = run_scenario(scenario, planner=planner, out_dir=tmp_path, progress=events.append)
+    b = rec.block("b")
+    assert rec.success, b.failure
+    assert b.success and b.failure is None
+    tol = scenario.tolerances
+    assert b.placement_error_m <= tol.position
+    assert b.yaw_error_rad <= tol.yaw
+    target = scenario.targets[cls]
+    np.testing.assert_allclose(b.final_position[:2], [target.x, target.y], atol=tol.position)
+    assert b.collisions == 0 or planner == "seed-linear"  # the seed's lines are not collision-checked
+    assert b.kpi_1_2_motion_s > 0 and b.kpi_1_2_planning_s > 0 and b.path_length_rad > 0
+    assert b.min_sigma > 0
+    phases = [e.phase for e in events if e.block == "b"]
+    for p in ("approach", "descend", "close", "lift", "transfer", "place", "open", "retreat", "done"):
+        assert p in phases
+    data = json.loads((tmp_path / "kpis.json").read_text())
+    assert validate_kpis(data) == []
+    assert (tmp_path / "report.md").is_file()
+
+
+@pytest.mark.slow
+def test_unreachable_target_fails_that_block_and_moves_the_other(repo: Path, tmp_path: Path) -> None:
+    from megapick.cli import main
+    from megapick.kpi import validate_kpis
+
+    rc = main(["run", str(repo / "scenarios" / "unreachable.yaml"), "--out", str(tmp_path)])
+    assert rc == 1
+    data = json.loads((tmp_path / "kpis.json").read_text())
+    assert validate_kpis(data) == []
+    assert data["success"] is False
+    blocks = {b["id"]: b for b in data["blocks"]}
+    assert blocks["unreachable"]["success"] is False
+    assert blocks["unreachable"]["failure"]
+    assert blocks["reachable"]["success"] is True
+    assert blocks["reachable"]["placement_error_m"] <= 0.005
+    assert data["blocks_placed"] == 1 and data["blocks_total"] == 2
