@@ -17,8 +17,9 @@
    between checked states). A segment that fails (it was checked only at the coarser planning resolution) is
    re-planned once at the fine resolution; if the path still fails the status is ``RECHECK_FAILED``.
 
-OMPL's random seed is global: ``config.seed`` calls ``ompl.util.RNG.setSeed`` (OMPL honours it only before
-its first random number generator is created, so runs in one process are repeatable only for the first).
+OMPL's random seed is global: ``config.seed`` calls ``ompl.util.RNG.setSeed(seed + 1)`` (OMPL rejects 0); OMPL
+honours it only before its first random number generator is created, so runs in one process are repeatable only
+for the first query.
 """
 
 from __future__ import annotations
@@ -386,7 +387,7 @@ class SamplingPlanner:
         if cfg.seed is not None:
             from ompl import util as ou
 
-            ou.RNG.setSeed(int(cfg.seed))
+            ou.RNG.setSeed(int(cfg.seed) + 1)  # OMPL ignores seed 0
         fine_ok = segment_checker(valid, cfg.recheck_resolution)
         # a direct line first: trivial problems need no sampling
         if fine_ok(q_start, q_goal):
