@@ -45,7 +45,6 @@ N_JOINTS = 6
 TABLE_X = (float(workcell.TABLE.lower[0]), float(workcell.TABLE.upper[0]))
 TABLE_Y = (float(workcell.TABLE.lower[1]), float(workcell.TABLE.upper[1]))
 LEDGE_FRONT_Y = float(workcell.LEDGE.upper[1])  # 0.155
-WALL_FRONT_Y = float(workcell.WALL.upper[1])  # -0.02
 
 DEFAULT_MIN_SPACING = 0.02  # m, free gap between randomly spawned blocks (and to explicit ones)
 DEFAULT_TARGET_CLEARANCE = 0.05  # m, random blocks keep this far from every class target point
@@ -94,11 +93,6 @@ class TargetSpec:
     y: float
     yaw: float = 0.0
     stack: bool = True
-
-    @property
-    def on_table(self) -> bool:
-        """Whether the target lies on the table top (targets beside the table are allowed)."""
-        return TABLE_X[0] <= self.x <= TABLE_X[1] and LEDGE_FRONT_Y <= self.y <= TABLE_Y[1]
 
 
 @dataclass(frozen=True, eq=False)
@@ -776,29 +770,21 @@ def _parse_targets(n: _Node) -> dict[str, TargetSpec]:
 
 
 def _check_target(t: TargetSpec, cls: str, path: str, source: str) -> None:
-    """A target lies wholly on the table top, or wholly beside the table (in front of the wall)."""
+    """A target lies wholly on the table top and off the ledge (an unreachable one is judged at run time)."""
     poly = _footprint(catalog.CATALOG[cls], np.array([t.x, t.y, workcell.TABLE_TOP_Z]), _rz(t.yaw))
     lo, hi = poly.min(axis=0), poly.max(axis=0)
     value = {"x": t.x, "y": t.y, "yaw": t.yaw}
-    if lo[1] < WALL_FRONT_Y:
-        raise ScenarioError(source, path, value, f"the target is behind the back wall (y < {WALL_FRONT_Y})")
-    table = np.array(
-        [[TABLE_X[0], TABLE_Y[0]], [TABLE_X[1], TABLE_Y[0]], [TABLE_X[1], TABLE_Y[1]], [TABLE_X[0], TABLE_Y[1]]]
-    )
-    if not _polygons_overlap(poly, table, 0.0):
-        return  # beside the table (e.g. a bin): allowed; reachability is judged by the task planner
+    where = f"x {lo[0]:.3f}..{hi[0]:.3f}, y {lo[1]:.3f}..{hi[1]:.3f}"
     if lo[0] < TABLE_X[0] or hi[0] > TABLE_X[1] or hi[1] > TABLE_Y[1] or lo[1] < TABLE_Y[0]:
         raise ScenarioError(
-            source, path, value, f"a {cls} at the target would hang over the table edge (x {lo[0]:.3f}..{hi[0]:.3f}, "
-            f"y {lo[1]:.3f}..{hi[1]:.3f}; table x in [0, 1], y in [0, 0.8])",
+            source, path, value, f"the target is off the table: a {cls} there spans {where}; the table is "
+            f"x in [{TABLE_X[0]:g}, {TABLE_X[1]:g}], y in [{TABLE_Y[0]:g}, {TABLE_Y[1]:g}]",
         )  # fmt: skip
     if lo[1] < LEDGE_FRONT_Y:
         raise ScenarioError(
-            source,
-            path,
-            value,
-            f"the target is on the ledge (y < {LEDGE_FRONT_Y}): a {cls} there reaches y {lo[1]:.3f}",
-        )
+            source, path, value, f"the target is on the ledge: a {cls} there spans {where}; targets need y >= "
+            f"{LEDGE_FRONT_Y} (the ledge covers y < {LEDGE_FRONT_Y})",
+        )  # fmt: skip
 
 
 def _parse_keep_out_rule(n: _Node, key: str, default: Any, parse: Any) -> Any:

@@ -139,17 +139,39 @@ def test_assignment2_is_five_upright_distinct_classes_for_every_seed() -> None:
             assert np.allclose(b.rotation[:, 2], [0, 0, 1], atol=1e-12)
 
 
-def test_unreachable_scenario_puts_one_target_beyond_the_arm() -> None:
+def _top_down_ik_exists(xyz: tuple[float, float, float], tries: int = 24) -> bool:
+    """Whether some arm configuration puts the tcp at ``xyz`` with the tool pointing straight down (any yaw)."""
+    from scipy.optimize import least_squares
+
+    from megapick import ROBOT_SRDF, ROBOT_URDF
+    from planning.robot import RobotModel
+
+    robot = RobotModel(ROBOT_URDF, ROBOT_SRDF, tool_frame="tcp")
+    rng = np.random.default_rng(0)
+    goal = np.asarray(xyz, dtype=float)
+
+    def residual(q: np.ndarray) -> np.ndarray:
+        T = robot.fk(q)
+        return np.r_[T[:3, 3] - goal, T[:3, 2] - (0.0, 0.0, -1.0)]
+
+    for _ in range(tries):
+        res = least_squares(residual, robot.random_configuration(rng), bounds=(robot.lower, robot.upper))
+        if np.linalg.norm(res.fun) < 1e-7:
+            return True
+    return False
+
+
+def test_unreachable_scenario_has_one_target_the_tool_cannot_reach_from_above() -> None:
     s = load_scenario(REPO / "scenarios" / "unreachable.yaml")
-    classes = [p.cls for p in s.layout()]
-    assert len(classes) == 2
-    far = [c for c in classes if not s.targets[c].on_table]
-    assert len(far) == 1
-    t = s.targets[far[0]]
-    # the sum of all UR5 link lengths + the tool (d1 + |a2| + |a3| + d4 + d5 + d6 + tcp) is 1.29 m
-    assert math.dist((t.x, t.y, TABLE_TOP), workcell.ROBOT_BASE_XYZ) > 1.29 + 0.05
-    near = [c for c in classes if s.targets[c].on_table]
-    assert len(near) == 1 and math.dist((s.targets[near[0]].x, s.targets[near[0]].y), BASE_XY) < 0.6
+    by_id = {p.id: p for p in s.layout()}
+    assert set(by_id) == {"reachable", "unreachable"}
+    bad, good = s.targets[by_id["unreachable"].cls], s.targets[by_id["reachable"].cls]
+    assert math.dist((bad.x, bad.y), BASE_XY) < 0.05  # below the base, inside the ~0.105 m hole
+    for z in (0.92, 1.10):  # place height and approach height
+        assert not _top_down_ik_exists((bad.x, bad.y, z)), f"the target is reachable from above at z {z}"
+    assert _top_down_ik_exists((good.x, good.y, 0.92))
+    for p in by_id.values():  # both blocks can be picked
+        assert _top_down_ik_exists((float(p.position[0]), float(p.position[1]), 0.92))
 
 
 # --- random layouts --------------------------------------------------------------------------------
