@@ -120,7 +120,7 @@ class Cell:
         tcp_link: link index of the ``tcp`` frame.
         gripper: the gripper.
         camera: the RGB-D camera.
-        statics: body ids of "table", "ledge", "wall", "floor".
+        statics: body ids of "table", "ledge", "wall", "floor" and "camera" (the ZED2 housing, visual only).
         blocks: scenario id -> CellBlock.
     """
 
@@ -150,6 +150,8 @@ class Cell:
         self.statics: dict[str, int] = {}
         for box in (*workcell.STATIC_BOXES, FLOOR):
             self.statics[box.name] = self._static_box(box)
+
+        self.statics["camera"] = self._camera_body(camera)
 
         if not ROBOT_URDF.is_file():
             raise AssetError(f"robot URDF not found: {ROBOT_URDF}")
@@ -217,6 +219,22 @@ class Cell:
         col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=c)
         vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=list(COLORS[box.name]), physicsClientId=c)
         return p.createMultiBody(0, col, vis, basePosition=list(box.center), physicsClientId=c)
+
+    def _camera_body(self, spec: CameraSpec | None) -> int:
+        """A visual-only ZED2 housing (175 x 30 x 33 mm) behind the left optical centre, for overviews.
+
+        It lies wholly behind the optical centre, so the camera's own near plane clips it.
+        """
+        c = self.client
+        pos = np.asarray(getattr(spec, "position", workcell.CAMERA_POSITION), dtype=float)
+        R = np.asarray(getattr(spec, "rotation", workcell.camera_rotation()), dtype=float)
+        center = pos + R @ np.array([0.06, 0.0, -0.02])  # left lens: 6 cm left of the housing's centre
+        vis = p.createVisualShape(
+            p.GEOM_BOX, halfExtents=[0.0875, 0.0165, 0.015], rgbaColor=[0.1, 0.1, 0.1, 1.0], physicsClientId=c
+        )
+        return p.createMultiBody(
+            0, -1, vis, basePosition=center.tolist(), baseOrientation=_quaternion(R), physicsClientId=c
+        )
 
     def add_block(self, placement: Any) -> int:
         """Spawn a block from a ``BlockPlacement`` (id, cls, position, rotation, color); returns its body id."""

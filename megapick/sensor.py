@@ -426,5 +426,5 @@ def depth_edges(z: np.ndarray, jump: float) -> np.ndarray:
 
 def overview_model(width: int = 1280, height: int = 720, hfov: float = math.radians(70.0)) -> CameraModel:
     """A wide camera in front of and above the table that shows the robot, the table and the blocks."""
-    T = look_at(eye=(1.45, 1.55, 1.75), target=(0.45, 0.4, 1.08))
+    T = look_at(eye=(1.75, 1.8, 1.95), target=(0.42, 0.38, 1.18))
     return CameraModel.from_fov(width, height, hfov, T)

@@ -139,6 +139,7 @@ def test_frame_shapes_and_types(clean, cell):
     assert clean.renderer in ("egl", "tiny")
     ids = set(np.unique(clean.segmentation).tolist())
     assert {cell.statics["table"], cell.sphere} <= ids
+    assert cell.statics["camera"] not in ids  # the camera's own housing is behind its near plane
 
 
 def test_sphere_projects_where_it_is_rendered(clean, cell):

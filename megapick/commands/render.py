@@ -30,6 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--renderer", choices=("auto", "egl", "tiny"), default=None, help="renderer (default: scenario's)"
     )
     parser.add_argument("--no-noise", action="store_true", help="render the depth without the sensor noise model")
+    parser.add_argument(
+        "--repeat", type=int, default=1, metavar="N", help="time N frames and print median / p95 / max render times"
+    )
 
 
 def _parse_region(text: str | None) -> str | tuple[int, int, int, int] | None:
@@ -138,8 +141,15 @@ def run(args: argparse.Namespace) -> int:
     cell = Cell.from_scenario(scenario, seed=args.seed, camera=spec)
     try:
         setup_s = time.perf_counter() - t0
+        if args.repeat < 1:
+            raise MegapickError(f"--repeat must be at least 1, got {args.repeat}")
         cell.capture(noise=False)  # the first frame of a renderer carries its start-up cost
-        frame = cell.capture(noise=not args.no_noise)
+        times, cpu = [], []
+        for _ in range(args.repeat):
+            c0 = time.process_time()
+            frame = cell.capture(noise=not args.no_noise)
+            cpu.append(time.process_time() - c0)
+            times.append(frame.render_s)
         overview = cell.overview_camera().capture(noise=False)
         labels = {b.body: f"{bid} {b.cls}" for bid, b in cell.blocks.items()}
         rows = []
@@ -163,6 +173,15 @@ def run(args: argparse.Namespace) -> int:
         f"{spec.width}x{spec.height} sensor, renderer {frame.renderer}, render {frame.render_s * 1000:.0f} ms "
         f"(overview {overview.render_s * 1000:.0f} ms; cell set-up {setup_s:.2f} s)"
     )
+    if args.repeat > 1:
+        import numpy as np
+
+        t = np.asarray(times) * 1000
+        console.print(
+            f"render time over {len(t)} frames ({'with' if not args.no_noise else 'without'} noise): "
+            f"median {np.median(t):.0f} ms, p95 {np.percentile(t, 95):.0f} ms, max {t.max():.0f} ms; "
+            f"CPU time (all threads) median {np.median(cpu) * 1000:.0f} ms"
+        )
     print_table(
         f"Blocks seen ({scenario.name}, seed {scenario.seed if args.seed is None else args.seed})",
         ("block", "class", "pixels", "box w x h (px)"),
