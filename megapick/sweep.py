@@ -525,9 +525,12 @@ class Sweep:
                         raise KeyboardInterrupt
                     record(res)
         except BaseException:
+            procs = list((getattr(ex, "_processes", None) or {}).values())
             ex.shutdown(wait=False, cancel_futures=True)
-            for p in list(getattr(ex, "_processes", {}).values()):
+            for p in procs:  # do not wait for long simulations: the interrupted jobs run again on resume
                 p.terminate()
+            for p in procs:
+                p.join(timeout=5)
             raise
         ex.shutdown(wait=True)
         return broken

@@ -244,3 +244,11 @@ def test_compare_cli_runs_resumes_and_rejects_bad_input(tmp_path, capsys):
     assert main(["compare", str(tmp_path / "missing.yaml"), "--out", str(out)]) == 2
     assert main(["compare", scen, "--seeds", "0", "--job", "test_sweep:fake_job", "--out", str(out)]) == 2
     assert "scenario file not found" in capsys.readouterr().err
+
+
+def test_keyboard_interrupt_in_a_worker_process_stops_the_sweep(tmp_path, monkeypatch):
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")]))
+    cfg = _config(tmp_path, "test_sweep:interrupting_job", planners=("fast",), seeds=range(6), workers=1)
+    res = Sweep(cfg).run()
+    assert res.status is SweepStatus.INTERRUPTED and res.done == 3
+    assert sorted({r["seed"] for r in read_results(res.csv)}) == [0, 1, 2]
