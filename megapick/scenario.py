@@ -30,6 +30,25 @@ import yaml
 from megapick import catalog, workcell
 from megapick.errors import ScenarioError
 
+__all__ = [
+    "BlockPlacement",
+    "BlockSpec",
+    "CameraSpec",
+    "KeepOutBox",
+    "KeepOutDisc",
+    "RandomSpawn",
+    "RobotLimits",
+    "Scenario",
+    "SCENARIOS_DIR",
+    "TargetSpec",
+    "Tolerances",
+    "VERSION",
+    "list_scenarios",
+    "load_scenario",
+    "parse_scenario",
+    "table_region",
+]
+
 log = logging.getLogger(__name__)
 
 VERSION = 1
@@ -361,7 +380,13 @@ class Scenario:
             _check_choice(self.source, "perception", kw["perception"], PERCEPTION_MODES)
         if "seed" in kw:
             kw["seed"] = _check_seed(self.source, "seed", kw["seed"])
-        return dataclasses.replace(self, **kw)
+        out = dataclasses.replace(self, **kw)
+        if kw.keys() & {"blocks", "random", "targets"}:  # the layout may have changed: check it again
+            if out.random is not None:
+                _check_random_count(out.random, self.source)
+            _check_explicit_layout(out)
+            out.layout()
+        return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -816,10 +841,6 @@ def _parse_random(n: _Node | None, targets: dict[str, TargetSpec]) -> RandomSpaw
     else:
         raise n.err("classes", raw_classes, 'expected "all" or a non-empty list of class names')
     distinct = n.bool("distinct", False)
-    if distinct and count > len(classes):
-        raise n.err(
-            "count", count, f"{count} blocks of distinct classes need at least {count} classes, got {len(classes)}"
-        )
 
     region = workcell.SPAWN_REGION
     if n.has("region"):
@@ -877,12 +898,19 @@ def _parse_random(n: _Node | None, targets: dict[str, TargetSpec]) -> RandomSpaw
         target_clearance=clearance,
         color=color,
     )
-    _check_random_capacity(spawn, n)
+    _check_random_count(spawn, n.source)
     return spawn
 
 
-def _check_random_capacity(spawn: RandomSpawn, n: _Node) -> None:
-    """Refuse counts whose blocks cannot fit in the region even if packed perfectly (area bound)."""
+def _check_random_count(spawn: RandomSpawn, source: str) -> None:
+    """Refuse counts that distinct classes cannot give, or whose blocks cannot fit even if packed perfectly."""
+    if spawn.distinct and spawn.count > len(spawn.classes):
+        raise ScenarioError(
+            source,
+            "random.count",
+            spawn.count,
+            f"{spawn.count} blocks of distinct classes need at least {spawn.count} classes, got {len(spawn.classes)}",
+        )
     (x0, x1), (y0, y1) = spawn.region
     area = (x1 - x0) * (y1 - y0)
     s = spawn.min_spacing
@@ -890,8 +918,9 @@ def _check_random_capacity(spawn: RandomSpawn, n: _Node) -> None:
         (catalog.CATALOG[c].size[0] + s) * (catalog.CATALOG[c].size[1] + s) for c in spawn.classes
     )  # upright footprints are the smallest of a class's resting poses
     if spawn.count * smallest > area:
-        raise n.err(
-            "count",
+        raise ScenarioError(
+            source,
+            "random.count",
             spawn.count,
             f"{spawn.count} blocks cannot fit in the region x {x0}..{x1}, y {y0}..{y1} "
             f"({area:.3f} m^2; at least {smallest * 1e4:.1f} cm^2 per block with min_spacing {s} m)",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from pathlib import Path
@@ -261,6 +262,8 @@ def test_random_ids_do_not_collide_with_explicit_ones() -> None:
     )
     ids = [p.id for p in s.layout()]
     assert ids == ["X1-Y2-Z2#1", "X1-Y2-Z2#2", "X1-Y2-Z2#3", "X1-Y2-Z2#4", "X1-Y2-Z2#5"]
+    for seed in range(10):  # random blocks keep min_spacing from the explicit one too
+        _check_layout(s, seed)
 
 
 def test_impossible_count_fails_at_layout_with_the_seed() -> None:
@@ -427,6 +430,10 @@ def test_with_overrides() -> None:
         assert e.value.field == field
     with pytest.raises(ScenarioError, match="unknown override"):
         s.with_overrides(colour="red")
+    with pytest.raises(ScenarioError, match="distinct classes need at least 12"):
+        s.with_overrides(random=dataclasses.replace(s.random, count=12))
+    with pytest.raises(ScenarioError, match="could not place 11 blocks"):
+        s.with_overrides(random=dataclasses.replace(s.random, count=11, region=((0.04, 0.4), (0.5, 0.76))))
 
 
 def test_scenarios_are_frozen() -> None:
