@@ -135,6 +135,21 @@ class PlanResult:
         return self.status is PlanStatus.SOLVED
 
 
+_OMPL_SEED: list[int] = []
+
+
+def _seed_ompl(seed: int) -> None:
+    """Seed OMPL's global RNG once per process (later calls are ignored by OMPL, with an error message)."""
+    if _OMPL_SEED:
+        if _OMPL_SEED[0] != seed:
+            log.debug("OMPL already seeded with %d; seed %d has no effect", _OMPL_SEED[0], seed)
+        return
+    from ompl import util as ou
+
+    ou.RNG.setSeed(seed + 1)  # OMPL ignores seed 0
+    _OMPL_SEED.append(seed)
+
+
 def path_length(path: np.ndarray) -> float:
     """Sum of L2 norms of consecutive differences of a (k, n) path (rad)."""
     path = np.asarray(path, dtype=float)
@@ -385,9 +400,7 @@ class SamplingPlanner:
                 return PlanResult(st, empty, empty, 0.0, 0.0, 0.0, 0.0, self.checker.checks - checks0, why)
         valid = self._validity()
         if cfg.seed is not None:
-            from ompl import util as ou
-
-            ou.RNG.setSeed(int(cfg.seed) + 1)  # OMPL ignores seed 0
+            _seed_ompl(int(cfg.seed))
         fine_ok = segment_checker(valid, cfg.recheck_resolution)
         # a direct line first: trivial problems need no sampling
         if fine_ok(q_start, q_goal):

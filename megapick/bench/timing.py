@@ -41,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         from ompl import util as ou
 
-        ou.setLogLevel(ou.LOG_WARN)
+        ou.setLogLevel(ou.LOG_ERROR)
     except (ImportError, AttributeError):
         pass
     try:
