@@ -460,7 +460,7 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<dict>") -> Scenario:
     targets = _parse_targets(top.child("targets", {}))
     blocks = tuple(_parse_block(n) for n in top.items("blocks"))
     _check_unique_ids(blocks, source)
-    random = _parse_random(top.child("random", None), targets)
+    random = _parse_random(top.child("random", None))
     camera = _parse_camera(top.child("camera", {}))
     robot = _parse_robot(top.child("robot", {}))
     tolerances = _parse_tolerances(top.child("tolerances", {}))
@@ -813,15 +813,18 @@ def _check_target(t: TargetSpec, cls: str, path: str, source: str) -> None:
 
 
 def _parse_keep_out_rule(n: _Node, key: str, default: Any, parse: Any) -> Any:
+    """One keep-out rule: ``true`` (the default rule), ``false`` (off) or a mapping for ``parse``."""
     v = n.get(key, True)
     if v is True:
         return default
-    if v is False or v is None:
+    if v is False:
         return None
+    if not isinstance(v, dict):
+        raise n.err(key, v, f"expected true, false or a mapping, got {_tname(v)}")
     return parse(_Node(v, _join(n.path, key), n.source))
 
 
-def _parse_random(n: _Node | None, targets: dict[str, TargetSpec]) -> RandomSpawn | None:
+def _parse_random(n: _Node | None) -> RandomSpawn | None:
     if n is None:
         return None
     n.check_keys(
@@ -851,14 +854,17 @@ def _parse_random(n: _Node | None, targets: dict[str, TargetSpec]) -> RandomSpaw
         region = (rx, ry)
     min_spacing = n.float("min_spacing", DEFAULT_MIN_SPACING, lo=0.0, hi=0.5)
     orientation = n.choice("orientation", "upright", ORIENTATION_MODES)
-    yaw = _range(n.source, _join(n.path, "yaw"), n.get("yaw"), -2 * math.pi, 2 * math.pi) if n.has("yaw") else (
-        -math.pi, math.pi)  # fmt: skip
+    yaw = (-math.pi, math.pi)
+    if n.has("yaw"):
+        yaw = _range(n.source, _join(n.path, "yaw"), n.get("yaw"), -2 * math.pi, 2 * math.pi)
     color = None if n.get("color") is None else _parse_color(n.source, _join(n.path, "color"), n.get("color"))
 
     base = RandomSpawn.keep_out_base
     area = RandomSpawn.keep_out_area
     clearance: float | None = DEFAULT_TARGET_CLEARANCE
-    if n.has("keep_out"):
+    if n.get("keep_out", True) is False:  # every rule off
+        base = area = clearance = None
+    elif n.get("keep_out", True) is not True:
         k = _Node(n.get("keep_out"), _join(n.path, "keep_out"), n.source)
         k.check_keys(required=(), optional=("base", "target_area", "targets"))
 
@@ -877,10 +883,6 @@ def _parse_random(n: _Node | None, targets: dict[str, TargetSpec]) -> RandomSpaw
             c.check_keys(required=(), optional=("radius",))
             return c.float("radius", DEFAULT_TARGET_CLEARANCE, lo=0.0, hi=1.0)
 
-        for key in ("base", "target_area", "targets"):
-            v = k.get(key, True)
-            if not isinstance(v, bool | dict) and v is not None:
-                raise k.err(key, v, f"expected true, false or a mapping, got {_tname(v)}")
         base = _parse_keep_out_rule(k, "base", base, disc)
         area = _parse_keep_out_rule(k, "target_area", area, box)
         clearance = _parse_keep_out_rule(k, "targets", DEFAULT_TARGET_CLEARANCE, clear)

@@ -207,6 +207,11 @@ def test_keep_out_rules_hold_over_many_seeds() -> None:
 
 def test_keep_out_rules_can_be_turned_off_and_resized() -> None:
     off = _random(count=6, keep_out={"base": False, "target_area": False, "targets": False})
+    assert off.random == _random(count=6, keep_out=False).random
+    r = off.random
+    assert r.keep_out_base is None and r.keep_out_area is None and r.target_clearance is None
+    on = _random(count=6, keep_out=True).random
+    assert on == _random(count=6).random and on.keep_out_base.radius == 0.15 and on.target_clearance == 0.05
     near_base = in_area = 0
     for seed in range(60):
         for p in off.layout(seed):
