@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field, replace
 
@@ -236,6 +237,8 @@ def test_exhaustive_is_optimal_and_two_opt_improves_nearest():
         assert sorted(best) == list(range(n)) and sorted(two) == list(range(n))
         assert lb <= lt + 1e-9 and lt <= ln + 1e-9
         assert lb <= tour_length(start, picks, places, range(n)) + 1e-9
+        brute = min(tour_length(start, picks, places, p) for p in itertools.permutations(range(n)))
+        assert lb == pytest.approx(brute, abs=1e-9)
 
 
 def test_full_replanning_loop_places_every_block_apart():
