@@ -65,7 +65,7 @@ TABLE_X = (float(workcell.TABLE.lower[0]), float(workcell.TABLE.upper[0]))
 TABLE_Y = (float(workcell.TABLE.lower[1]), float(workcell.TABLE.upper[1]))
 LEDGE_FRONT_Y = float(workcell.LEDGE.upper[1])  # 0.155
 
-DEFAULT_MIN_SPACING = 0.02  # m, free gap between randomly spawned blocks (and to explicit ones)
+DEFAULT_MIN_SPACING = 0.04  # m, free gap between random blocks: room, with margin, for an open finger (~16 mm)
 DEFAULT_TARGET_CLEARANCE = 0.05  # m, random blocks keep this far from every class target point
 _EPS_OVERLAP = 1e-4  # m: explicit blocks may touch, not interpenetrate by more than this
 _TRIES_PER_BLOCK = 40

@@ -10,5 +10,5 @@ random:
   classes: all
   distinct: true
   orientation: upright
-  # region, keep-out rules (the disc below the robot base, the target area) and spacing: defaults
-  min_spacing: 0.02
+  # region and keep-out rules (the disc below the robot base, the target area): the defaults
+  min_spacing: 0.04

@@ -9,4 +9,4 @@ random:
   classes: all
   distinct: false
   orientation: any
-  min_spacing: 0.03
+  min_spacing: 0.04
