@@ -199,8 +199,10 @@ class Executor:
         zero = np.zeros(len(q))
         return sum(self._step(q, zero) for _ in range(n))
 
-    def run(self, trajectory: Any) -> StepResult:
-        """Track ``trajectory`` from its start, then settle at its end.
+    def run(self, trajectory: Any, settle: bool = True) -> StepResult:
+        """Track ``trajectory`` from its start, then (``settle``) hold still at its end for ``config.settle_time``.
+
+        With ``settle=False`` the trajectory ends in motion and the next one continues it without a stop.
 
         Returns:
             OK with the simulated duration and collisions, or TRACKING when the worst joint error
@@ -217,8 +219,9 @@ class Executor:
             if i % 8 == 0 or i == n:
                 worst = max(worst, float(np.max(np.abs(self.cell.arm_state()[0] - q))))
         q_end = trajectory.sample(trajectory.duration)[0]
-        collisions += self.hold(self.config.settle_time, q_end)
-        worst = max(worst, float(np.max(np.abs(self.cell.arm_state()[0] - q_end))))
+        if settle:
+            collisions += self.hold(self.config.settle_time, q_end)
+            worst = max(worst, float(np.max(np.abs(self.cell.arm_state()[0] - q_end))))
         dur = self.cell.sim_time - t_start
         if worst > self.config.tracking_tolerance:
             return StepResult(

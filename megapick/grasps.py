@@ -318,9 +318,27 @@ class GraspPlanner:
         self.ik = ik
         self.checker_for = checker_for
         self.config = config or GraspConfig()
+        self._cache: dict[tuple[bytes, bytes], tuple[np.ndarray | None, float, str]] = {}
 
     def _ik(self, T: np.ndarray, q_seed: np.ndarray) -> tuple[np.ndarray | None, float, str]:
-        """Best IK branch for T: above the sigma margin, nearest to q_seed. Returns (q, sigma_min, reason)."""
+        """Best IK branch for T: above the sigma margin, nearest to q_seed. Returns (q, sigma_min, reason).
+
+        A warm start from ``q_seed`` is tried first (a few ms); it is kept when it lies on the seed's branch,
+        otherwise every branch is enumerated.
+        """
+        key = (np.round(T, 6).tobytes(), np.round(q_seed, 6).tobytes())
+        if key in self._cache:
+            return self._cache[key]
+        out = self._ik_uncached(T, q_seed)
+        self._cache[key] = out
+        return out
+
+    def _ik_uncached(self, T: np.ndarray, q_seed: np.ndarray) -> tuple[np.ndarray | None, float, str]:
+        refine = getattr(self.ik, "refine", None)
+        if refine is not None:
+            r = refine(T, q_seed)
+            if r.ok and r.q is not None and self.same_branch(q_seed, r.q):
+                return np.asarray(r.q, dtype=float), self.robot.sigma_min(r.q), ""
         results = self.ik.solve_all(T, q_current=q_seed)
         ok = [r for r in results if r.ok and r.q is not None]
         if not ok:
@@ -345,6 +363,11 @@ class GraspPlanner:
 
     def _near(self, T: np.ndarray, q_seed: np.ndarray) -> tuple[np.ndarray | None, float]:
         """IK nearest to q_seed (same branch): used for the pose above a grasp."""
+        refine = getattr(self.ik, "refine", None)
+        if refine is not None:
+            r = refine(T, q_seed)
+            if r.ok and r.q is not None:
+                return np.asarray(r.q, dtype=float), self.robot.sigma_min(r.q)
         r = self.ik.solve(T, q_current=q_seed)
         if not r.ok or r.q is None:
             return None, 0.0

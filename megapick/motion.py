@@ -72,6 +72,12 @@ class MotionConfig:
         seed_near_speed: seed-linear tool speed near the blocks (m/s).
         seed_approach_height: seed-linear height of the poses above the grasp and the release (m); the seed
             approached a block at z 0.92 from z 1.1.
+        blend: sampling planners time approach + descent, and lift + transfer + place, as one motion each
+            (no stop above the block or the target); the pieces are split again at the junctions. Off by
+            default: measured on assignment 2 it saved only ~0.2 s of motion per block for as much extra
+            planning time (TOPP-RA must still slow down hard at the rounded corners).
+        corner_radius: blended corners are cut within this joint distance of the junction (rad); the cut
+            pieces are collision-checked again.
     """
 
     cartesian_step: float = 0.005
@@ -84,6 +90,8 @@ class MotionConfig:
     seed_free_speed: float = 0.3
     seed_near_speed: float = 0.1
     seed_approach_height: float = 0.18
+    blend: bool = False
+    corner_radius: float = 0.2
 
 
 @dataclass(frozen=True)
@@ -111,6 +119,7 @@ class Segment:
     path_length: float = 0.0
     min_sigma: float = math.nan
     path: np.ndarray | None = None  # (k, 6) geometric path (straight segments), for reuse in reverse
+    settle: bool = True  # the arm comes to rest at the end (False: the next segment continues the motion)
 
     @property
     def duration(self) -> float:
@@ -517,6 +526,200 @@ class MotionPlanner:
             min_sigma=self._sigma_along(q),
         ), ""
 
+    # --- blended motion (sampling planners) ------------------------------------------------------
+    def _ompl(self, name: str, q_start: np.ndarray, q_goal: np.ndarray, checker: Any) -> tuple[np.ndarray | None, str]:
+        """An OMPL joint path from q_start to q_goal (simplified, densely re-checked by the library)."""
+        from planning.registry import make_planner
+
+        self._calls += 1
+        planner = make_planner(
+            self.spec.library_name,
+            checker.robot,
+            checker,
+            time_limit=self.spec.time_limit,
+            simplify=self.spec.simplify,
+            simplify_time=self.config.simplify_time,
+            resolution=self.config.check_resolution,
+            seed=self.seed if not MotionPlanner._ompl_seeded else None,
+            sigma_min_margin=self.config.sigma_min_margin,
+        )
+        MotionPlanner._ompl_seeded = True
+        res = planner.plan(np.asarray(q_start, dtype=float), np.asarray(q_goal, dtype=float))
+        if not _ok(res):
+            return (
+                None,
+                f"{name}: {self.spec.name} found no path ({getattr(res.status, 'name', res.status)}: {res.reason})",
+            )
+        return np.asarray(res.path, dtype=float), ""
+
+    def _line(self, name: str, q_start: np.ndarray, T_goal: np.ndarray, checker: Any) -> tuple[np.ndarray | None, str]:
+        """A straight tool line as a joint path, collision-checked."""
+        from planning.cartesian import straight_line
+
+        res = straight_line(
+            self.robot,
+            self.ik,
+            q_start,
+            T_goal,
+            step=self.config.cartesian_step,
+            sigma_min_margin=self.config.sigma_min_margin,
+        )
+        if not _ok(res):
+            return None, f"{name}: straight line failed: {res.reason}"
+        path = np.asarray(res.path, dtype=float)
+        chk = checker.check_path(path, resolution=self.config.check_resolution)
+        if not chk.ok:
+            return None, f"{name}: straight line collides: {checker.colliding_pairs(chk.first_bad_q)[:3]}"
+        return path, ""
+
+    def _group(
+        self, names: Sequence[str], paths: Sequence[np.ndarray], checkers: Sequence[Any], holding: Sequence[bool]
+    ) -> tuple[list[Segment] | None, str]:
+        """Time consecutive paths as one motion (TOPP-RA), split it at the junctions and re-check each piece.
+
+        Returns the segments (only the last comes to rest), or None and why when the blended timing
+        fails or a piece collides (the caller then times the pieces one by one).
+        """
+        from planning.trajectory import SampledTrajectory
+
+        # round each corner: drop the waypoints within corner_radius of the junction, so the spline cuts it
+        r = self.config.corner_radius
+        trimmed = []
+        for i, p in enumerate(paths):
+            keep = np.ones(len(p), dtype=bool)
+            if i > 0:
+                keep &= np.linalg.norm(p - p[0], axis=1) >= r
+            if i < len(paths) - 1:
+                keep &= np.linalg.norm(p - p[-1], axis=1) >= r
+            if i == 0:
+                keep[0] = True
+            if i == len(paths) - 1:
+                keep[-1] = True
+            trimmed.append(p[keep])
+        full = np.vstack(trimmed)
+        traj, why = self._time(full, any(holding))
+        if traj is None:
+            return None, why
+        t, q, qd, _ = traj.sample_uniform(250.0)
+        cuts = [0]
+        for p in paths[:-1]:
+            start = cuts[-1]
+            k = start + int(np.argmin(np.linalg.norm(q[start:] - p[-1], axis=1)))
+            cuts.append(max(k, start + 1))
+        cuts.append(len(t) - 1)
+        segs = []
+        for i, name in enumerate(names):
+            a, b = cuts[i], cuts[i + 1]
+            if b <= a:
+                return None, f"{name}: empty piece after blending"
+            piece = SampledTrajectory(t[a : b + 1] - t[a], q[a : b + 1], qd[a : b + 1])
+            ok, why = self._recheck(piece, checkers[i])
+            if not ok:
+                return None, f"{name}: {why}"
+            segs.append(
+                Segment(
+                    name,
+                    piece,
+                    holding=holding[i],
+                    path_length=path_length(q[a : b + 1]),
+                    min_sigma=self._sigma_along(q[a : b + 1]),
+                    path=paths[i],
+                    settle=(i == len(names) - 1),
+                )
+            )
+        return segs, ""
+
+    def _single(self, name: str, path: np.ndarray, checker: Any, holding: bool) -> tuple[Segment | None, str]:
+        """Time one path on its own (rest to rest), re-checked (densified once if the spline strays)."""
+        traj, why = self._time(path, holding)
+        if traj is None:
+            return None, f"{name}: {why}"
+        ok, why = self._recheck(traj, checker)
+        if not ok:
+            from planning.collision import densify
+
+            traj, why2 = self._time(densify(path, 0.02)[0], holding)
+            if traj is None:
+                return None, f"{name}: {why2}"
+            ok, why = self._recheck(traj, checker)
+            if not ok:
+                return None, f"{name}: {why}"
+        _, q, _, _ = traj.sample_uniform(50.0)
+        return Segment(
+            name, traj, holding=holding, path_length=path_length(q), min_sigma=self._sigma_along(q), path=path
+        ), ""
+
+    def _plan_blended(
+        self, q_start: np.ndarray, g: Any, p: Any, cand: Any, checkers: dict[str, Any], timings: dict[str, float]
+    ) -> tuple[list[Segment] | None, MotionStatus, str]:
+        """Paths first (lines, then OMPL), then timing in three motions: approach + descend, lift + transfer +
+        place, retreat."""
+        ts = time.perf_counter()
+        D, why = self._line("descend", g.q_above, cand.T_tcp, checkers["descend"])
+        if D is None:
+            return None, MotionStatus.CARTESIAN_FAILED, why
+        P, why = self._line("place", p.q_above, p.T_tcp, checkers["place"])
+        if P is None:
+            return None, MotionStatus.CARTESIAN_FAILED, why
+        L, R = D[::-1].copy(), P[::-1].copy()
+        for name, path in (("lift", L), ("retreat", R)):
+            chk = checkers[name].check_path(path, resolution=self.config.check_resolution)
+            if not chk.ok:
+                return (
+                    None,
+                    MotionStatus.CARTESIAN_FAILED,
+                    f"{name}: straight line collides: {checkers[name].colliding_pairs(chk.first_bad_q)[:3]}",
+                )
+        timings["lines"] = time.perf_counter() - ts
+        ts = time.perf_counter()
+        A, why = self._ompl("approach", q_start, D[0], checkers["approach"])
+        if A is None:
+            return None, MotionStatus.PLAN_FAILED, why
+        timings["approach"] = time.perf_counter() - ts
+        ts = time.perf_counter()
+        X, why = self._ompl("transfer", D[0], P[0], checkers["transfer"])
+        if X is None:
+            return None, MotionStatus.PLAN_FAILED, why
+        timings["transfer"] = time.perf_counter() - ts
+        ts = time.perf_counter()
+        groups = [
+            (("approach", "descend"), (A, D), (False, False)),
+            (("lift", "transfer", "place"), (L, X, P), (True, True, True)),
+            (("retreat",), (R,), (False,)),
+        ]
+        segs: list[Segment] = []
+        for names, paths, holding in groups:
+            chks = [checkers[n] for n in names]
+            part, why = self._group(names, paths, chks, holding) if len(names) > 1 and self.config.blend else (None, "")
+            if part is None:
+                if why:
+                    log.debug("blending %s failed (%s): timing the pieces one by one", names, why)
+                part = []
+                for n, path, hold, chk in zip(names, paths, holding, chks, strict=True):
+                    rev = {"lift": "descend", "retreat": "place"}.get(n)
+                    of = next((x for x in segs if x.name == rev), None) if rev else None
+                    if of is not None and (
+                        of.holding == hold or np.allclose(self.limits.acceleration, self.holding_limits.acceleration)
+                    ):
+                        # the same straight line backwards under the same limits: the time-reversed trajectory
+                        seg = dataclasses.replace(
+                            of, name=n, trajectory=reversed_trajectory(of.trajectory), holding=hold, path=path
+                        )
+                    else:
+                        seg, why = self._single(n, path, chk, hold)
+                    if seg is None:
+                        return None, MotionStatus.TIMING_FAILED, why
+                    part.append(seg)
+            if names[0] == "approach":
+                part[0] = dataclasses.replace(part[0], gripper="open", opening=cand.opening)
+            segs.extend(part)
+            if names[0] == "approach":
+                segs.append(Segment("close", None, gripper="close", opening=cand.opening, holding=True))
+            if names[0] == "lift":
+                segs.append(Segment("open", None, gripper="open", opening=cand.opening))
+        timings["timing"] = time.perf_counter() - ts
+        return segs, MotionStatus.OK, ""
+
     # --- the plan --------------------------------------------------------------------------------
     def plan(
         self,
@@ -580,6 +783,22 @@ class MotionPlanner:
             retreat_checker = scene.checker(cand.opening, exclude=[block, *near_target])
         else:
             approach_checker = descend_checker = lift_checker = hold_checker = place_checker = retreat_checker = None
+
+        if sampling:
+            checkers = {
+                "approach": approach_checker,
+                "descend": descend_checker,
+                "lift": lift_checker,
+                "transfer": hold_checker,
+                "place": place_checker,
+                "retreat": retreat_checker,
+            }
+            blended, status, why = self._plan_blended(q_start, g, p, cand, checkers, timings)
+            if blended is None:
+                return fail(status, why, choice)
+            total = time.perf_counter() - t0
+            log.debug("planned %s with %s in %.3f s: %s", block.key, self.spec.name, total, timings)
+            return MotionPlan(MotionStatus.OK, tuple(blended), choice, "", total, target, target_yaw, timings)
 
         steps = [
             ("approach", "free", g.q_above, T_above_pick, False, approach_checker),

@@ -305,12 +305,12 @@ class _Run:
             else:
                 if seg.gripper == "open":
                     cell.gripper.open(seg.opening)  # the fingers open while the arm moves
-                res = ex.run(seg.trajectory)
+                res = ex.run(seg.trajectory, settle=seg.settle)
             out.phases[seg.name] = out.phases.get(seg.name, 0.0) + (cell.sim_time - ts)
             out.collisions += res.collisions
             if not res.ok:
                 return stop(f"{seg.name}: {res.reason}")
-            if seg.name == "approach" and seg.gripper == "open":
+            if seg.name == "approach" and seg.gripper == "open" and seg.settle:
                 wait = ex.open_gripper(seg.opening)  # usually done already
                 if not wait.ok:
                     return stop(f"approach: {wait.reason}")
