@@ -1,0 +1,595 @@
+"""Block pose from an RGB-D frame: detections + depth point cloud -> class, position, yaw, resting face.
+
+Pure numpy + OpenCV (no torch, no ``megapick``). Per detection:
+
+1. **Points.** Pixels inside the (padded) detection box whose world point lies between
+   ``table_margin`` and ``max_height`` above the table plane. Pixels inside several boxes belong to the
+   detection whose box centre is nearest (normalised by box size): this separates touching blocks.
+   Speckle from depth noise is removed with a morphological opening, and only the largest connected
+   region is kept.
+2. **Measurement.** Height of the top (a high percentile of the point heights) and the top-view
+   footprint (principal axes of the ground-plane points, with the depth-noise covariance along the
+   viewing rays subtracted; extents from robust percentiles).
+3. **Hypothesis.** Every (class, resting shape) pair is scored by the detector's class and face
+   probabilities and by how well its footprint and height match the measurement, so the measured
+   dimensions confirm or correct the detector's class.
+4. **Silhouette fit.** ``(x, y, yaw)`` are refined by maximising the overlap of the projected box of the
+   chosen hypothesis with the observed above-table mask in the image (anti-aliased polygon, soft IoU,
+   Nelder-Mead). The image silhouette is sharp to a pixel where the noisy depth is not.
+5. **Merge.** Estimates of the same block (centres closer than half the smaller footprint side) are
+   merged, the higher score kept.
+
+Resting shapes: a block resting in a pose occupies an axis-aligned box (before yaw) of footprint
+``(fx, fy)`` and height ``h``; its frame origin (the centre of its bottom face) sits at ``origin_offset``
+from the box's ground-centre, before yaw. ``position`` reported is the block-frame origin (as the
+simulator's poses give it); ``center`` is the ground point under the box's centre (independent of how
+the block is flipped). Yaw is reported modulo the footprint's symmetry (pi, or pi/2 for a square).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Protocol
+
+import cv2
+import numpy as np
+
+from perception.errors import PerceptionError
+
+log = logging.getLogger(__name__)
+
+FACE_GROUPS = ("upright", "upside_down", "side")
+RESTING_NAMES = ("upright", "upside_down", "side_x_pos", "side_x_neg", "side_y_pos", "side_y_neg")
+
+
+def face_group(resting: str) -> str:
+    """``"upright"``, ``"upside_down"`` or ``"side"`` for a resting pose name."""
+    if resting in ("upright", "upside_down"):
+        return resting
+    if resting.startswith("side"):
+        return "side"
+    raise PerceptionError(f"unknown resting pose {resting!r}; known: {', '.join(RESTING_NAMES)}")
+
+
+@dataclass(frozen=True)
+class RestShape:
+    """The box a block occupies in one resting pose, before yaw about the world z.
+
+    Attributes:
+        name: resting pose name (``"upright"``, ``"side_x_pos"``, ...).
+        footprint: (fx, fy) extents along the world x and y before yaw (m).
+        height: top of the box above the supporting surface (m).
+        origin_offset: (3,) block-frame origin minus the box's ground-centre, before yaw (m).
+    """
+
+    name: str
+    footprint: tuple[float, float]
+    height: float
+    origin_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    @property
+    def group(self) -> str:
+        return face_group(self.name)
+
+
+def _rot_x(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def _rot_y(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def default_rest_rotation(name: str) -> np.ndarray:
+    """Surface <- block rotation (3, 3) of a resting pose, in this module's default convention.
+
+    ``side_x_pos`` lies on its +x face (block +x points down), ``side_y_neg`` on its -y face, and so on;
+    ``upside_down`` is a half turn about the block x axis. The catalog may use other rotations: pass
+    its shapes through :func:`rest_shape_from_rotation` then.
+    """
+    table = {
+        "upright": np.eye(3),
+        "upside_down": _rot_x(math.pi),
+        "side_x_pos": _rot_y(math.pi / 2),  # block +x -> world -z
+        "side_x_neg": _rot_y(-math.pi / 2),
+        "side_y_pos": _rot_x(-math.pi / 2),  # block +y -> world -z
+        "side_y_neg": _rot_x(math.pi / 2),
+    }
+    if name not in table:
+        raise PerceptionError(f"unknown resting pose {name!r}; known: {', '.join(table)}")
+    return table[name]
+
+
+def rest_shape_from_rotation(name: str, dims: Sequence[float], rotation: np.ndarray) -> RestShape:
+    """The resting box of a block of bounding box ``dims`` (x, y, z) (m; origin at the centre of the
+    bottom face) turned by ``rotation`` (3, 3) surface <- block and set down on the surface."""
+    X, Y, Z = (float(d) for d in dims)
+    R = np.asarray(rotation, dtype=float)
+    corners = np.array([[sx * X / 2, sy * Y / 2, z] for sx in (-1, 1) for sy in (-1, 1) for z in (0.0, Z)])
+    w = corners @ R.T
+    lo, hi = w.min(axis=0), w.max(axis=0)
+    ground_centre = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]])
+    return RestShape(
+        name=name,
+        footprint=(float(hi[0] - lo[0]), float(hi[1] - lo[1])),
+        height=float(hi[2] - lo[2]),
+        origin_offset=tuple(float(v) for v in (-ground_centre)),
+    )
+
+
+def default_rest_shapes(
+    class_dims: Mapping[str, Sequence[float]], rests: Sequence[str] = ("upright", "upside_down", "side_x_pos")
+) -> dict[str, tuple[RestShape, ...]]:
+    """Resting shapes of every class from its bounding box alone (default rotations, see
+    :func:`default_rest_rotation`)."""
+    out = {}
+    for name, dims in class_dims.items():
+        if len(dims) != 3 or not all(float(d) > 0 for d in dims):
+            raise PerceptionError(f"class {name!r}: dims must be three positive sizes (m), got {dims}")
+        out[name] = tuple(rest_shape_from_rotation(r, dims, default_rest_rotation(r)) for r in rests)
+    return out
+
+
+class DetectionLike(Protocol):
+    """What pose estimation reads from a detection (``perception.detector.Detection`` is one)."""
+
+    box: tuple[float, float, float, float]
+    cls: str
+    score: float
+    class_probs: np.ndarray
+    face_probs: np.ndarray
+
+
+@dataclass(frozen=True)
+class PoseConfig:
+    """Settings of :class:`PoseEstimator`.
+
+    Attributes:
+        table_margin: a point counts as block when this far above the table plane (m).
+        max_height: points higher than this above the table are occluders, ignored (m).
+        box_pad: detection boxes are grown by this many pixels on each side.
+        min_pixels: fewer block pixels than this -> status ``TOO_FEW_POINTS``.
+        depth_sigma: depth noise at 1 m (m, standard deviation along the optical axis; it grows with
+            the square of the depth), for the covariance correction.
+        height_percentile: percentile of point heights taken as the top of the block.
+        dim_sigma: tolerance of the footprint extents in the hypothesis score (m).
+        height_sigma: tolerance of the height in the hypothesis score (m).
+        weight_detector: weight of the detector's log-probabilities against the dimension score.
+        refine: run the silhouette fit.
+        refine_iters: Nelder-Mead iterations of the silhouette fit.
+        refine_pixels: about this many pixels (a regular sub-grid of the box) enter the fit.
+        merge_fraction: centres closer than this fraction of the smaller footprint side are one block.
+    """
+
+    table_margin: float = 0.008
+    max_height: float = 0.15
+    box_pad: int = 3
+    min_pixels: int = 12
+    depth_sigma: float = 0.007
+    height_percentile: float = 93.0
+    dim_sigma: float = 0.010
+    height_sigma: float = 0.007
+    weight_detector: float = 1.0
+    refine: bool = True
+    refine_iters: int = 60
+    refine_pixels: int = 600
+    merge_fraction: float = 0.5
+
+
+class PoseStatus(Enum):
+    OK = "ok"
+    TOO_FEW_POINTS = "too_few_points"
+
+
+@dataclass(frozen=True)
+class PoseResult:
+    """Pose of one detected block.
+
+    Attributes:
+        status: ``OK`` or why there is no pose.
+        cls: class name after the dimension check (the detector's if there is no pose).
+        detector_cls: the detector's class.
+        score: detection score in [0, 1].
+        position: (3,) block-frame origin (centre of the block's bottom face), world (m).
+        center: (3,) ground point under the centre of the block's box, world (m).
+        yaw: yaw (rad) in (-pi, pi], world <- block = Rz(yaw) @ resting rotation.
+        resting: resting pose name.
+        box: detection box (u0, v0, u1, v1) in pixels.
+        height: measured height of the top above the table (m).
+        footprint: measured (long, short) footprint extents (m).
+        iou: silhouette overlap of the fitted box (0..1).
+        n_pixels: block pixels used.
+        reason: human-readable note.
+    """
+
+    status: PoseStatus
+    cls: str
+    detector_cls: str
+    score: float
+    position: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    center: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    yaw: float = float("nan")
+    resting: str = "upright"
+    box: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    height: float = float("nan")
+    footprint: tuple[float, float] = (float("nan"), float("nan"))
+    iou: float = 0.0
+    n_pixels: int = 0
+    reason: str = ""
+
+    @property
+    def ok(self) -> bool:
+        return self.status is PoseStatus.OK
+
+
+def wrap_angle(a: float) -> float:
+    """Angle wrapped to (-pi, pi]."""
+    return float(-((-a + math.pi) % (2 * math.pi) - math.pi))
+
+
+def yaw_error(a: float, b: float, period: float) -> float:
+    """Smallest absolute difference (rad) of two yaws modulo ``period`` (2 pi, pi or pi/2)."""
+    d = (a - b) % period
+    return float(min(d, period - d))
+
+
+def footprint_period(footprint: Sequence[float], tol: float = 0.004) -> float:
+    """Yaw symmetry of a rectangle: pi/2 for a square (within ``tol`` m), else pi."""
+    return math.pi / 2 if abs(footprint[0] - footprint[1]) < tol else math.pi
+
+
+def _box_corners(center_xy: np.ndarray, yaw: float, fp: Sequence[float], z0: float, z1: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    hx, hy = fp[0] / 2, fp[1] / 2
+    local = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]])
+    xy = local @ np.array([[c, s], [-s, c]]) + center_xy
+    return np.concatenate(
+        [np.c_[xy, np.full(4, z0)], np.c_[xy, np.full(4, z1)]],
+        axis=0,
+    )
+
+
+class PoseEstimator:
+    """Detections + point cloud -> block poses (see the module docstring).
+
+    Args:
+        class_shapes: class name -> its stable resting shapes.
+        config: settings.
+
+    Raises:
+        PerceptionError: empty or malformed ``class_shapes``.
+    """
+
+    def __init__(self, class_shapes: Mapping[str, Sequence[RestShape]], config: PoseConfig | None = None) -> None:
+        if not class_shapes:
+            raise PerceptionError("class_shapes is empty: pose estimation needs the block classes' geometry")
+        for name, shapes in class_shapes.items():
+            if not shapes:
+                raise PerceptionError(f"class {name!r} has no resting shapes")
+        self.class_shapes = {k: tuple(v) for k, v in class_shapes.items()}
+        self.config = config or PoseConfig()
+        self.max_top = max(s.height for v in self.class_shapes.values() for s in v)
+
+    # --- public -------------------------------------------------------------------------------
+    def estimate(
+        self,
+        detections: Sequence[DetectionLike],
+        cloud: np.ndarray | None,
+        camera,
+        table_z: float,
+        class_names: Sequence[str] | None = None,
+        *,
+        depth: np.ndarray | None = None,
+    ) -> list[PoseResult]:
+        """Poses of all detections of one frame.
+
+        Args:
+            detections: detections (box in the image of ``cloud``; ``class_probs`` aligned with
+                ``class_names``, ``face_probs`` with :data:`FACE_GROUPS`).
+            cloud: (H, W, 3) world points (m), NaN where there is no depth; or None with ``depth``.
+            camera: the ``perception.camera.CameraModel`` of the image.
+            table_z: height of the table plane (m).
+            class_names: order of ``class_probs``; default the keys of ``class_shapes``.
+            depth: (H, W) z-depth (m) instead of ``cloud``: only the boxes are back-projected.
+
+        Returns:
+            One :class:`PoseResult` per block after merging duplicates (failures included, status set).
+        """
+        if cloud is not None:
+            cloud = np.asarray(cloud, dtype=float)
+            if cloud.ndim != 3 or cloud.shape[2] != 3:
+                raise PerceptionError(f"cloud must have shape (H, W, 3), got {cloud.shape}")
+            H, W = cloud.shape[:2]
+        elif depth is not None:
+            depth = np.asarray(depth, dtype=float)
+            if depth.shape != (camera.height, camera.width):
+                raise PerceptionError(f"depth must have shape ({camera.height}, {camera.width}), got {depth.shape}")
+            H, W = depth.shape
+        else:
+            raise PerceptionError("estimate needs a cloud (H, W, 3) or a depth image (H, W)")
+        if not math.isfinite(table_z):
+            raise PerceptionError(f"table_z must be finite, got {table_z}")
+        names = list(class_names) if class_names is not None else list(self.class_shapes)
+        owner = self._ownership(detections, H, W)
+        results = []
+        for i, det in enumerate(detections):
+            u0, v0, u1, v1 = self._padded(det.box, H, W)
+            if u0 >= u1 or v0 >= v1:
+                results.append(
+                    PoseResult(
+                        PoseStatus.TOO_FEW_POINTS,
+                        det.cls,
+                        det.cls,
+                        float(det.score),
+                        box=tuple(det.box),
+                        reason="box outside the image",
+                    )
+                )
+                continue
+            if cloud is not None:
+                roi = cloud[v0:v1, u0:u1]
+            else:
+                uu, vv = np.meshgrid(np.arange(u0, u1, dtype=float), np.arange(v0, v1, dtype=float))
+                uv = np.stack([uu.ravel(), vv.ravel()], axis=1)
+                roi = camera.backproject(uv, depth[v0:v1, u0:u1].ravel()).reshape(v1 - v0, u1 - u0, 3)
+            results.append(self._one(i, det, owner, (u0, v0, u1, v1), roi, camera, table_z, names))
+        return self._merge(results)
+
+    # --- steps --------------------------------------------------------------------------------
+    def _padded(self, box: Sequence[float], H: int, W: int) -> tuple[int, int, int, int]:
+        p = self.config.box_pad
+        u0 = max(0, int(math.floor(box[0])) - p)
+        v0 = max(0, int(math.floor(box[1])) - p)
+        u1 = min(W, int(math.ceil(box[2])) + 1 + p)
+        v1 = min(H, int(math.ceil(box[3])) + 1 + p)
+        return u0, v0, u1, v1
+
+    def _ownership(self, detections: Sequence[DetectionLike], H: int, W: int) -> np.ndarray:
+        """(H, W) int: index of the detection owning each pixel (-1 none)."""
+        owner = np.full((H, W), -1, dtype=np.int32)
+        best = np.full((H, W), np.inf)
+        for i, det in enumerate(detections):
+            u0, v0, u1, v1 = self._padded(det.box, H, W)
+            if u0 >= u1 or v0 >= v1:
+                continue
+            cu, cv = (det.box[0] + det.box[2]) / 2, (det.box[1] + det.box[3]) / 2
+            hu = max((det.box[2] - det.box[0]) / 2, 1.0) + self.config.box_pad
+            hv = max((det.box[3] - det.box[1]) / 2, 1.0) + self.config.box_pad
+            uu = (np.arange(u0, u1) - cu) / hu
+            vv = (np.arange(v0, v1) - cv) / hv
+            d = np.maximum(np.abs(uu)[None, :], np.abs(vv)[:, None])
+            sub = best[v0:v1, u0:u1]
+            take = d < sub
+            sub[take] = d[take]
+            owner[v0:v1, u0:u1][take] = i
+        return owner
+
+    def _one(
+        self,
+        i: int,
+        det: DetectionLike,
+        owner: np.ndarray,
+        roi_box: tuple[int, int, int, int],
+        roi: np.ndarray,
+        camera,
+        table_z: float,
+        names: Sequence[str],
+    ) -> PoseResult:
+        cfg = self.config
+        u0, v0, u1, v1 = roi_box
+        fail = PoseResult(PoseStatus.TOO_FEW_POINTS, det.cls, det.cls, float(det.score), box=tuple(det.box))
+        hroi = roi[..., 2] - table_z
+        with np.errstate(invalid="ignore"):
+            block = (hroi > cfg.table_margin) & (hroi < cfg.max_height)
+            occluder = ~np.isfinite(hroi) | (hroi >= cfg.max_height)
+        mine = owner[v0:v1, u0:u1] == i
+        m = (mine & block).astype(np.uint8)
+        m = cv2.medianBlur(m, 3) & block.astype(np.uint8)  # the median may switch on a pixel without depth
+        n, lab, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+        if n <= 1:
+            return fail
+        k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+        m = lab == k
+        npx = int(m.sum())
+        if npx < cfg.min_pixels:
+            return PoseResult(
+                PoseStatus.TOO_FEW_POINTS,
+                det.cls,
+                det.cls,
+                float(det.score),
+                box=tuple(det.box),
+                n_pixels=npx,
+                reason=f"{npx} block pixels < {cfg.min_pixels}",
+            )
+        pts = roi[m]
+        h = hroi[m]
+        top = float(np.percentile(h, cfg.height_percentile))
+        centre0, axes, extents = self._footprint(pts, camera)
+        shape_name, cls, shape = self._choose(det, names, top, extents)
+        long_axis = axes[:, 0]
+        yaw0 = math.atan2(long_axis[1], long_axis[0])
+        # the hypothesis' footprint x axis is along its longer side or not
+        if shape.footprint[0] < shape.footprint[1]:
+            yaw0 -= math.pi / 2
+        xy, yaw, iou = centre0, yaw0, 0.0
+        if cfg.refine:
+            dontcare = (~mine | occluder) & ~m
+            xy, yaw, iou = self._refine(m, dontcare, (u0, v0), centre0, yaw0, shape, camera, table_z)
+        period = footprint_period(shape.footprint)
+        yaw = wrap_angle(yaw % period)
+        c, s = math.cos(yaw), math.sin(yaw)
+        off = np.asarray(shape.origin_offset)
+        origin = np.array(
+            [xy[0] + c * off[0] - s * off[1], xy[1] + s * off[0] + c * off[1], table_z + off[2]], dtype=float
+        )
+        return PoseResult(
+            status=PoseStatus.OK,
+            cls=cls,
+            detector_cls=det.cls,
+            score=float(det.score),
+            position=origin,
+            center=np.array([xy[0], xy[1], table_z]),
+            yaw=yaw,
+            resting=shape_name,
+            box=tuple(float(b) for b in det.box),
+            height=top,
+            footprint=(float(extents[0]), float(extents[1])),
+            iou=float(iou),
+            n_pixels=npx,
+            reason="" if cls == det.cls else f"class corrected from {det.cls} by the measured dimensions",
+        )
+
+    def _footprint(self, pts: np.ndarray, camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Top-view centre (2,), principal axes (2, 2) (columns; long first) and extents (long, short) (m)."""
+        xy = pts[:, :2]
+        c = np.median(xy, axis=0)
+        cov = np.cov((xy - c).T) if len(xy) > 2 else np.eye(2) * 1e-6
+        ray = pts - np.asarray(camera.position)[None, :]
+        ray /= np.linalg.norm(ray, axis=1, keepdims=True)
+        # depth noise is along the optical axis; along the ray its sigma is depth_sigma / cos(angle to axis)
+        zaxis = np.asarray(camera.T_world_cam)[:3, 2]
+        cosang = np.clip(ray @ zaxis, 0.3, 1.0)
+        zc = (pts - np.asarray(camera.position)[None, :]) @ zaxis
+        sig = self.config.depth_sigma * zc**2  # the sensor's sigma grows with the square of the depth
+        rxy = ray[:, :2] / cosang[:, None] * sig[:, None]
+        noise = (rxy.T @ rxy) / len(rxy)
+        corr = cov - noise
+        w, v = np.linalg.eigh(corr)
+        order = np.argsort(w)[::-1]
+        v = v[:, order]
+        proj = (xy - c) @ v
+        lo = np.percentile(proj, 3, axis=0)
+        hi = np.percentile(proj, 97, axis=0)
+        ext = (hi - lo) / 0.94
+        # the noise widens the spread along each axis: take it off in quadrature
+        nvar = np.array([v[:, 0] @ noise @ v[:, 0], v[:, 1] @ noise @ v[:, 1]])
+        ext = np.sqrt(np.maximum(ext**2 - 12 * nvar, (0.5 * ext) ** 2))
+        centre = c + v @ ((lo + hi) / 2)
+        if ext[1] > ext[0]:
+            ext = ext[::-1]
+            v = v[:, ::-1]
+        return centre, v, ext
+
+    def _choose(
+        self, det: DetectionLike, names: Sequence[str], top: float, extents: np.ndarray
+    ) -> tuple[str, str, RestShape]:
+        cfg = self.config
+        probs = np.asarray(det.class_probs, dtype=float).reshape(-1)
+        faces = np.asarray(det.face_probs, dtype=float).reshape(-1)
+        best, best_score = None, -np.inf
+        for ci, cname in enumerate(names):
+            if cname not in self.class_shapes:
+                continue
+            pc = probs[ci] if ci < len(probs) else 0.0
+            for shape in self.class_shapes[cname]:
+                fl, fs = max(shape.footprint), min(shape.footprint)
+                dim_cost = (
+                    ((top - shape.height) / cfg.height_sigma) ** 2
+                    + ((extents[0] - fl) / cfg.dim_sigma) ** 2
+                    + ((extents[1] - fs) / cfg.dim_sigma) ** 2
+                )
+                pf = faces[FACE_GROUPS.index(shape.group)] if len(faces) == 3 else 1.0 / 3
+                score = cfg.weight_detector * (math.log(pc + 1e-4) + math.log(pf + 1e-3)) - 0.5 * dim_cost
+                if score > best_score:
+                    best, best_score = (shape.name, cname, shape), score
+        if best is None:
+            raise PerceptionError(f"no detector class is among the known classes {sorted(self.class_shapes)}")
+        return best
+
+    def _refine(
+        self,
+        mask: np.ndarray,
+        dontcare: np.ndarray,
+        offset: tuple[int, int],
+        xy0: np.ndarray,
+        yaw0: float,
+        shape: RestShape,
+        camera,
+        table_z: float,
+    ) -> tuple[np.ndarray, float, float]:
+        """Fit (x, y, yaw) of the resting box to the observed mask (soft IoU, Nelder-Mead)."""
+        obs = mask.astype(np.float64)
+        care = ~dontcare
+        hgt, wid = mask.shape
+        stride = max(1, int(math.ceil(math.sqrt(care.sum() / self.config.refine_pixels))))
+        sub = np.zeros_like(care)
+        sub[::stride, ::stride] = True
+        vv, uu = np.nonzero(care & sub)
+        pix = np.stack([uu + offset[0], vv + offset[1]], axis=1).astype(np.float64)
+        obs_c = obs[vv, uu]
+        n_obs = float(obs_c.sum())
+        z0 = table_z + self.config.table_margin
+        z1 = table_z + shape.height
+
+        Rt = np.asarray(camera.T_world_cam, dtype=float)[:3, :3]
+        tc = np.asarray(camera.T_world_cam, dtype=float)[:3, 3]
+        fx, fy, cx, cy = camera.fx, camera.fy, camera.cx, camera.cy
+
+        def coverage(p: np.ndarray) -> np.ndarray:
+            """Fraction of each cared-for pixel covered by the projected box (1 px linear edge ramp)."""
+            pc = (_box_corners(p[:2], p[2], shape.footprint, z0, z1) - tc) @ Rt
+            uv = np.stack([fx * pc[:, 0] / pc[:, 2] + cx, fy * pc[:, 1] / pc[:, 2] + cy], axis=1)
+            hull = cv2.convexHull(uv.astype(np.float32)).reshape(-1, 2).astype(np.float64)
+            e = np.roll(hull, -1, axis=0) - hull
+            nrm = np.stack([-e[:, 1], e[:, 0]], axis=1)
+            nrm /= np.linalg.norm(nrm, axis=1, keepdims=True) + 1e-12
+            centre = hull.mean(axis=0)
+            sign = np.sign(np.sum((centre - hull) * nrm, axis=1))
+            nrm *= sign[:, None]
+            sd = np.min(pix @ nrm.T - np.sum(hull * nrm, axis=1)[None, :], axis=1)
+            return np.clip(sd + 0.5, 0.0, 1.0)
+
+        def cost(p: np.ndarray) -> float:
+            cov = coverage(p)
+            inter = float(np.minimum(cov, obs_c).sum())
+            union = float(cov.sum()) + n_obs - inter
+            return -inter / max(union, 1e-6)
+
+        from scipy.optimize import minimize
+
+        best_p, best_c = None, np.inf
+        period = footprint_period(shape.footprint)
+        fl, fs = max(shape.footprint), min(shape.footprint)
+        if period < math.pi:
+            starts = [yaw0, yaw0 + math.pi / 4]
+        elif fl / fs < 1.4:
+            starts = [yaw0, yaw0 + math.pi / 2]
+        else:
+            starts = [yaw0]
+        for y0 in starts:
+            p0 = np.array([xy0[0], xy0[1], y0])
+            simplex = np.array([p0, p0 + [0.004, 0, 0], p0 + [0, 0.004, 0], p0 + [0, 0, 0.08]])
+            r = minimize(
+                cost,
+                p0,
+                method="Nelder-Mead",
+                options={
+                    "initial_simplex": simplex,
+                    "maxiter": self.config.refine_iters,
+                    "xatol": 2e-4,
+                    "fatol": 1e-4,
+                },
+            )
+            if r.fun < best_c:
+                best_p, best_c = r.x, float(r.fun)
+        return best_p[:2].copy(), float(best_p[2]), -best_c
+
+    def _merge(self, results: list[PoseResult]) -> list[PoseResult]:
+        ok = sorted((r for r in results if r.ok), key=lambda r: -r.score)
+        kept: list[PoseResult] = []
+        for r in ok:
+            dup = False
+            for k in kept:
+                side = min(min(r.footprint), min(k.footprint))
+                if np.linalg.norm(r.center[:2] - k.center[:2]) < self.config.merge_fraction * side:
+                    dup = True
+                    break
+            if not dup:
+                kept.append(r)
+        return kept + [r for r in results if not r.ok]

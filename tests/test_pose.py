@@ -1,0 +1,183 @@
+"""Pose estimation on synthetic depth images of boxes on a table (analytic ray casting, known poses)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from perception.camera import CameraModel
+from perception.errors import PerceptionError
+from perception.pose import (
+    FACE_GROUPS,
+    PoseEstimator,
+    default_rest_rotation,
+    default_rest_shapes,
+    rest_shape_from_rotation,
+    yaw_error,
+)
+
+TABLE_Z = 0.87
+CAM_POS = np.array([-0.40, 0.59, 1.40])
+CAM_ROT = np.array([[0.0, -0.4995, 0.8663], [-1.0, 0.0, 0.0], [0.0, -0.8663, -0.4995]])
+DIMS = {
+    "X1-Y1-Z2": (0.031, 0.031, 0.057),
+    "X1-Y2-Z1": (0.031, 0.063, 0.038),
+    "X1-Y2-Z2": (0.031, 0.063, 0.057),
+    "X1-Y4-Z2": (0.031, 0.127, 0.057),
+    "X2-Y2-Z2": (0.063, 0.063, 0.057),
+}
+NAMES = list(DIMS)
+
+
+@dataclass
+class FakeDetection:
+    box: tuple[float, float, float, float]
+    cls: str
+    score: float
+    class_probs: np.ndarray
+    face_probs: np.ndarray
+
+
+def camera() -> CameraModel:
+    full = CameraModel.from_fov(1920, 1080, 1.7633, CameraModel.pose(CAM_POS, CAM_ROT))
+    return full.crop(640, 380, 1760, 900)
+
+
+def box_pose(cls: str, x: float, y: float, yaw: float, rest: str) -> tuple[np.ndarray, np.ndarray]:
+    """Block origin (3,) and world <- block rotation (3, 3), resting on the table."""
+    dims = DIMS[cls]
+    R_rest = default_rest_rotation(rest)
+    shape = rest_shape_from_rotation(rest, dims, R_rest)
+    c, s = math.cos(yaw), math.sin(yaw)
+    Rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    off = Rz @ np.asarray(shape.origin_offset)
+    return np.array([x, y, TABLE_Z]) + off, Rz @ R_rest
+
+
+def render_depth(cam: CameraModel, blocks, sigma: float, rng: np.random.Generator) -> np.ndarray:
+    """Z-depth image (H, W) of the table plane and oriented boxes, by ray casting; Gaussian noise."""
+    uv = cam.pixel_grid().reshape(-1, 2)
+    rc = cam.rays(uv)  # optical frame, z = 1
+    R, t = cam.T_world_cam[:3, :3], cam.T_world_cam[:3, 3]
+    d = rc @ R.T  # world direction per unit z-depth
+    lam = (TABLE_Z - t[2]) / d[:, 2]
+    lam[lam <= 0] = np.inf
+    for cls, origin, Rb in blocks:
+        X, Y, Z = DIMS[cls]
+        o = (t - origin) @ Rb  # camera centre in the block frame
+        db = d @ Rb
+        lo = np.array([-X / 2, -Y / 2, 0.0])
+        hi = np.array([X / 2, Y / 2, Z])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1 = (lo - o) / db
+            t2 = (hi - o) / db
+        tmin = np.nanmax(np.minimum(t1, t2), axis=1)
+        tmax = np.nanmin(np.maximum(t1, t2), axis=1)
+        hit = (tmax >= tmin) & (tmin > 0)
+        lam = np.where(hit & (tmin < lam), tmin, lam)
+    depth = lam.reshape(cam.height, cam.width)
+    depth = depth + rng.normal(0.0, sigma, depth.shape)
+    depth[~np.isfinite(depth)] = np.nan
+    return depth
+
+
+def detection_for(cam: CameraModel, cls: str, origin: np.ndarray, Rb: np.ndarray, rest_group: str) -> FakeDetection:
+    X, Y, Z = DIMS[cls]
+    corners = np.array([[sx * X / 2, sy * Y / 2, z] for sx in (-1, 1) for sy in (-1, 1) for z in (0, Z)])
+    uv, _ = cam.project(corners @ Rb.T + origin)
+    box = (uv[:, 0].min(), uv[:, 1].min(), uv[:, 0].max(), uv[:, 1].max())
+    probs = np.full(len(NAMES), 0.01)
+    probs[NAMES.index(cls)] = 0.9
+    faces = np.full(3, 0.05)
+    faces[FACE_GROUPS.index(rest_group)] = 0.9
+    return FakeDetection(box, cls, 0.9, probs, faces)
+
+
+@pytest.fixture(scope="module")
+def estimator() -> PoseEstimator:
+    return PoseEstimator(default_rest_shapes(DIMS))
+
+
+@pytest.mark.parametrize(
+    ("cls", "x", "y", "yaw", "rest"),
+    [
+        ("X1-Y2-Z2", 0.45, 0.55, 0.6, "upright"),
+        ("X1-Y4-Z2", 0.70, 0.40, -1.1, "upright"),
+        ("X2-Y2-Z2", 0.30, 0.65, 0.3, "upright"),
+        ("X1-Y2-Z1", 0.85, 0.30, 2.0, "upright"),
+        ("X1-Y2-Z2", 0.55, 0.35, 0.9, "side_x_pos"),
+        ("X1-Y4-Z2", 0.25, 0.50, -0.4, "upside_down"),
+    ],
+)
+def test_known_pose_recovered(estimator: PoseEstimator, cls: str, x: float, y: float, yaw: float, rest: str) -> None:
+    rng = np.random.default_rng(7)
+    cam = camera()
+    origin, Rb = box_pose(cls, x, y, yaw, rest)
+    depth = render_depth(cam, [(cls, origin, Rb)], 0.007, rng)
+    det = detection_for(cam, cls, origin, Rb, "side" if rest.startswith("side") else rest)
+    out = estimator.estimate([det], cam.point_cloud(depth), cam, TABLE_Z, NAMES)
+    assert len(out) == 1 and out[0].ok, out
+    r = out[0]
+    assert r.cls == cls
+    assert r.resting == rest
+    shape = rest_shape_from_rotation(rest, DIMS[cls], default_rest_rotation(rest))
+    period = math.pi / 2 if abs(shape.footprint[0] - shape.footprint[1]) < 1e-3 else math.pi
+    assert np.linalg.norm(r.center[:2] - [x, y]) < 0.003
+    assert math.degrees(yaw_error(r.yaw, yaw, period)) < 2.0
+    if rest != "side_x_pos":  # a side-lying block's origin depends on which way its studs point
+        assert np.linalg.norm(r.position - origin) < 0.003
+
+
+def test_class_corrected_by_height(estimator: PoseEstimator) -> None:
+    """The detector says X1-Y2-Z2, the depth shows a 38 mm block: the class becomes X1-Y2-Z1."""
+    rng = np.random.default_rng(3)
+    cam = camera()
+    origin, Rb = box_pose("X1-Y2-Z1", 0.5, 0.5, 0.2, "upright")
+    depth = render_depth(cam, [("X1-Y2-Z1", origin, Rb)], 0.007, rng)
+    det = detection_for(cam, "X1-Y2-Z1", origin, Rb, "upright")
+    probs = np.full(len(NAMES), 0.01)
+    probs[NAMES.index("X1-Y2-Z2")] = 0.6
+    probs[NAMES.index("X1-Y2-Z1")] = 0.3
+    det = FakeDetection(det.box, "X1-Y2-Z2", 0.6, probs, det.face_probs)
+    (r,) = estimator.estimate([det], cam.point_cloud(depth), cam, TABLE_Z, NAMES)
+    assert r.cls == "X1-Y2-Z1"
+    assert r.detector_cls == "X1-Y2-Z2"
+
+
+def test_touching_blocks_separated_and_duplicates_merged(estimator: PoseEstimator) -> None:
+    rng = np.random.default_rng(5)
+    cam = camera()
+    a = box_pose("X1-Y2-Z2", 0.50, 0.50, 0.0, "upright")
+    b = box_pose("X1-Y2-Z2", 0.50, 0.5315, 0.0, "upright")  # side by side, 0.5 mm apart
+    depth = render_depth(cam, [("X1-Y2-Z2", *a), ("X1-Y2-Z2", *b)], 0.007, rng)
+    da = detection_for(cam, "X1-Y2-Z2", *a, "upright")
+    db = detection_for(cam, "X1-Y2-Z2", *b, "upright")
+    dup = FakeDetection(tuple(np.asarray(da.box) + 1.0), da.cls, 0.5, da.class_probs, da.face_probs)
+    out = [r for r in estimator.estimate([da, db, dup], cam.point_cloud(depth), cam, TABLE_Z, NAMES) if r.ok]
+    assert len(out) == 2
+    ys = sorted(r.center[1] for r in out)
+    assert abs(ys[0] - 0.50) < 0.004 and abs(ys[1] - 0.5315) < 0.004
+
+
+def test_empty_box_gives_no_pose(estimator: PoseEstimator) -> None:
+    rng = np.random.default_rng(1)
+    cam = camera()
+    depth = render_depth(cam, [], 0.007, rng)
+    det = FakeDetection((500.0, 200.0, 530.0, 230.0), "X1-Y2-Z2", 0.9, np.full(len(NAMES), 0.2), np.ones(3) / 3)
+    (r,) = estimator.estimate([det], cam.point_cloud(depth), cam, TABLE_Z, NAMES)
+    assert not r.ok and r.status.value == "too_few_points"
+
+
+def test_misuse_raises() -> None:
+    with pytest.raises(PerceptionError, match="class_shapes"):
+        PoseEstimator({})
+    with pytest.raises(PerceptionError, match="dims"):
+        default_rest_shapes({"bad": (0.03, -0.01, 0.05)})
+    with pytest.raises(PerceptionError, match="resting pose"):
+        default_rest_rotation("sideways")
+    est = PoseEstimator(default_rest_shapes(DIMS))
+    with pytest.raises(PerceptionError, match="cloud"):
+        est.estimate([], np.zeros((10, 10)), camera(), TABLE_Z)
