@@ -65,6 +65,11 @@ TABLE_X = (float(workcell.TABLE.lower[0]), float(workcell.TABLE.upper[0]))
 TABLE_Y = (float(workcell.TABLE.lower[1]), float(workcell.TABLE.upper[1]))
 LEDGE_FRONT_Y = float(workcell.LEDGE.upper[1])  # 0.155
 
+# Yaw of the class targets unless a scenario says otherwise: the block's long side (Y) along the table's
+# long side (x). At yaw 0 the Y2 blocks at the default targets on y = 0.774 would hang 5.5 mm over the
+# table's edge and two pairs of default targets would overlap; at pi/2 every default target lies on the
+# table and the closest two are 27 mm apart.
+DEFAULT_TARGET_YAW = math.pi / 2
 DEFAULT_MIN_SPACING = 0.04  # m, free gap between random blocks: room, with margin, for an open finger (~16 mm)
 DEFAULT_TARGET_CLEARANCE = 0.05  # m, random blocks keep this far from every class target point
 _EPS_OVERLAP = 1e-4  # m: explicit blocks may touch, not interpenetrate by more than this
@@ -104,13 +109,14 @@ class TargetSpec:
 
     Attributes:
         x, y: target position on the table (m, world); the block's bottom-face centre goes there.
-        yaw: the block's yaw at the target (rad, about the world z).
+        yaw: the block's yaw at the target (rad, about the world z); default pi/2: the block's long
+            side along the table's long side (x).
         stack: further blocks of the class are stacked on the first (else a free slot is used).
     """
 
     x: float
     y: float
-    yaw: float = 0.0
+    yaw: float = DEFAULT_TARGET_YAW
     stack: bool = True
 
 
@@ -779,24 +785,46 @@ def _check_unique_ids(blocks: Sequence[BlockSpec], source: str) -> None:
 
 def _parse_targets(n: _Node) -> dict[str, TargetSpec]:
     targets = {c: TargetSpec(float(x), float(y)) for c, (x, y) in workcell.DEFAULT_TARGETS.items()}
+    given: list[str] = []
     for key, raw in n.data.items():
         path = _join(n.path, str(key))
         _check_class(n.source, path, key)
         if isinstance(raw, list):
             vals = _number_list(n.source, path, raw, (2, 3))
-            t = TargetSpec(vals[0], vals[1], vals[2] if len(vals) == 3 else 0.0)
+            t = TargetSpec(vals[0], vals[1], vals[2] if len(vals) == 3 else DEFAULT_TARGET_YAW)
         else:
             t_node = _Node(raw, path, n.source)
             t_node.check_keys(required=("x", "y"), optional=("yaw", "stack"))
-            t = TargetSpec(t_node.float("x"), t_node.float("y"), t_node.float("yaw", 0.0), t_node.bool("stack", True))
+            t = TargetSpec(
+                t_node.float("x"),
+                t_node.float("y"),
+                t_node.float("yaw", DEFAULT_TARGET_YAW),
+                t_node.bool("stack", True),
+            )
         _check_target(t, key, path, n.source)
         targets[key] = t
+        given.append(key)
+    polys = {c: _target_footprint(c, t) for c, t in targets.items()}
+    for c in given:  # a target given in the file must not overlap another class's target
+        for other, q in polys.items():
+            if other != c and _polygons_overlap(polys[c], q, -_EPS_OVERLAP):
+                t, o = targets[c], targets[other]
+                raise ScenarioError(
+                    n.source,
+                    _join(n.path, c),
+                    {"x": t.x, "y": t.y, "yaw": t.yaw},
+                    f"a {c} at this target overlaps the target of {other} (x={o.x:g}, y={o.y:g}, yaw={o.yaw:g})",
+                )
     return targets
+
+
+def _target_footprint(cls: str, t: TargetSpec) -> np.ndarray:
+    return _footprint(catalog.CATALOG[cls], np.array([t.x, t.y, workcell.TABLE_TOP_Z]), _rz(t.yaw))
 
 
 def _check_target(t: TargetSpec, cls: str, path: str, source: str) -> None:
     """A target lies wholly on the table top and off the ledge (an unreachable one is judged at run time)."""
-    poly = _footprint(catalog.CATALOG[cls], np.array([t.x, t.y, workcell.TABLE_TOP_Z]), _rz(t.yaw))
+    poly = _target_footprint(cls, t)
     lo, hi = poly.min(axis=0), poly.max(axis=0)
     value = {"x": t.x, "y": t.y, "yaw": t.yaw}
     where = f"x {lo[0]:.3f}..{hi[0]:.3f}, y {lo[1]:.3f}..{hi[1]:.3f}"

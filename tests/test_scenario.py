@@ -366,7 +366,7 @@ def test_defaults() -> None:
     assert s.robot == RobotLimits() and s.tolerances == Tolerances()
     assert set(s.targets) == set(catalog.CLASS_NAMES)
     for c, (x, y) in workcell.DEFAULT_TARGETS.items():
-        assert s.targets[c] == TargetSpec(x, y, 0.0, True)
+        assert s.targets[c] == TargetSpec(x, y, math.pi / 2, True)
     cam = s.camera
     assert (cam.width, cam.height, cam.hfov, cam.renderer) == (1920, 1080, workcell.CAMERA_HFOV, "auto")
     assert cam.region == table_region() and cam == CameraSpec(region=table_region())
@@ -378,12 +378,26 @@ def test_targets_merge_with_the_defaults() -> None:
         {
             "version": 1,
             "blocks": [{"class": "X1-Y2-Z2", "pose": [0.3, 0.5]}],
-            "targets": {"X1-Y2-Z2": {"x": 0.5, "y": 0.7, "yaw": 1.0, "stack": False}, "X2-Y2-Z2": [0.8, 0.6, 0.2]},
+            "targets": {"X1-Y2-Z2": {"x": 0.5, "y": 0.7, "yaw": 1.0, "stack": False}, "X2-Y2-Z2": [0.8, 0.45, 0.2]},
         }
     )
     assert s.targets["X1-Y2-Z2"] == TargetSpec(0.5, 0.7, 1.0, False)
-    assert s.targets["X2-Y2-Z2"] == TargetSpec(0.8, 0.6, 0.2, True)
+    assert s.targets["X2-Y2-Z2"] == TargetSpec(0.8, 0.45, 0.2, True)
     assert s.targets["X1-Y1-Z2"] == TargetSpec(*workcell.DEFAULT_TARGETS["X1-Y1-Z2"])
+
+
+def test_default_targets_lie_on_the_table_apart_from_each_other() -> None:
+    s = _blocks({"class": "X1-Y2-Z2", "pose": [0.3, 0.5]})
+    # a block of each class at its target: a valid layout (on the table, off the ledge, no overlaps)
+    at_targets = _blocks(*({"class": c, "pose": {"x": t.x, "y": t.y, "yaw": t.yaw}} for c, t in s.targets.items()))
+    _check_layout(at_targets, 0)
+    rects = [_sample(p) for p in at_targets.layout()]
+    gaps = [np.linalg.norm(a[:, None] - b[None], axis=2).min() for i, a in enumerate(rects) for b in rects[:i]]
+    assert min(gaps) > 0.02, "default targets need room between them for the fingers"
+    with pytest.raises(ScenarioError, match="overlaps the target of X1-Y2-Z2") as e:
+        parse_scenario({"version": 1, "blocks": [{"class": "X1-Y2-Z2", "pose": [0.3, 0.5]}],
+                        "targets": {"X2-Y2-Z2": [0.80, 0.76]}})  # fmt: skip
+    assert e.value.field == "targets.X2-Y2-Z2"
 
 
 def test_table_region_sees_the_whole_table() -> None:
@@ -495,3 +509,16 @@ def test_parse_scenario_names_the_source() -> None:
     assert str(e.value).startswith("mine: field 'blocks[0].class'") and "'nope'" in str(e.value)
     with pytest.raises(ScenarioError, match="expected a mapping"):
         parse_scenario(["not", "a", "mapping"])  # type: ignore[arg-type]
+
+
+def test_the_documented_example_is_valid(tmp_path: Path) -> None:
+    doc = (REPO / "docs" / "scenario.md").read_text()
+    example = re.search(r"```yaml\n(.*?)```", doc, re.S)
+    assert example is not None, "docs/scenario.md must hold a full ```yaml example"
+    path = tmp_path / "example.yaml"
+    path.write_text(example.group(1))
+    s = load_scenario(path)
+    assert s.name == "my_layout" and s.random is not None and s.random.count == 4 and len(s.blocks) == 3
+    assert s.robot.holding_acceleration_scale == 0.5 and s.camera.region == table_region()
+    for seed in range(3):
+        _check_layout(s, seed)
