@@ -462,7 +462,7 @@ class Sweep:
         summary, plots = None, {}
         rows = read_results(self.csv)
         if rows:
-            summary = write_summary(rows, self.out / "summary.md")
+            summary = write_summary(rows, self.out / "summary.md", plots=self.config.plots)
             if self.config.plots:
                 plots = write_plots(rows, self.out)
         return SweepResult(
@@ -595,7 +595,7 @@ def _f(v: float, scale: float = 1.0, digits: int = 3) -> str:
     return "-" if v is None or not math.isfinite(v) else f"{v * scale:.{digits}g}"
 
 
-def write_summary(rows: Sequence[Mapping[str, Any]], path: Path) -> Path:
+def write_summary(rows: Sequence[Mapping[str, Any]], path: Path, plots: bool = True) -> Path:
     """``summary.md``: success rates per scenario and planner, then per scenario a KPI table (median / p95)."""
     stats = summarize(rows)
     lines = [
@@ -641,7 +641,16 @@ def write_summary(rows: Sequence[Mapping[str, Any]], path: Path) -> Path:
         lines += ["", "## Failure reasons", "", "| planner: reason | blocks |", "|---|---|"]
         for k, n in sorted(failures.items(), key=lambda kv: -kv[1])[:30]:
             lines.append(f"| {k.replace('|', '/')} | {n} |")
-    lines += ["", "Plots: ![KPIs](compare_kpis.png) ![success](compare_success.png)", ""]
+    if plots:
+        lines += [
+            "",
+            "## Plots",
+            "",
+            "![KPIs per planner](compare_kpis.png)",
+            "",
+            "![success per planner](compare_success.png)",
+        ]
+    lines.append("")
     path.write_text("\n".join(lines), encoding="utf-8")
     return path
 
