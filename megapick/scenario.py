@@ -1112,6 +1112,7 @@ def _convex_hull(pts: np.ndarray) -> np.ndarray:
 
 
 def _axes(poly: np.ndarray) -> np.ndarray:
+    """(k, 2) unit edge normals of a counter-clockwise polygon, pointing inwards."""
     e = np.roll(poly, -1, axis=0) - poly
     n = np.stack([-e[:, 1], e[:, 0]], axis=1)
     return n / np.linalg.norm(n, axis=1, keepdims=True)
@@ -1128,17 +1129,6 @@ def _polygons_overlap(a: np.ndarray, b: np.ndarray, gap: float) -> bool:
         if pa.min() >= pb.max() + gap or pb.min() >= pa.max() + gap:
             return False
     return True
-
-
-def _point_polygon_distance(p: np.ndarray, poly: np.ndarray) -> float:
-    """Distance (m) from a point (2,) to a convex polygon (0 inside)."""
-    normals = _axes(poly)
-    if np.all(np.einsum("ij,ij->i", p[None, :] - poly, normals) <= 0.0):
-        return 0.0
-    a, b = poly, np.roll(poly, -1, axis=0)
-    ab = b - a
-    t = np.clip(np.einsum("ij,ij->i", p[None, :] - a, ab) / np.einsum("ij,ij->i", ab, ab), 0.0, 1.0)
-    return float(np.min(np.linalg.norm(a + t[:, None] * ab - p[None, :], axis=1)))
 
 
 def _box_polygon(x: tuple[float, float], y: tuple[float, float]) -> np.ndarray:
@@ -1220,8 +1210,8 @@ def _check_explicit_layout(s: Scenario) -> None:
                     s.source, path, value, f"the {b.cls} overlaps blocks[{j}] ({o.cls} at x={o.x:g}, y={o.y:g})"
                 )
         polys.append(poly)
-        rs = workcell.BASE_KEEP_OUT_CENTER
-        if _point_polygon_distance(np.asarray(rs), poly) < workcell.BASE_KEEP_OUT_RADIUS:
+        centre = np.array([workcell.BASE_KEEP_OUT_CENTER])
+        if _points_polygon_distance(centre, poly)[0] < workcell.BASE_KEEP_OUT_RADIUS:
             log.info("%s: %s lies in the disc below the robot base (allowed for explicit blocks)", s.source, path)
 
 
@@ -1234,7 +1224,7 @@ def _points_polygon_distance(pts: np.ndarray, poly: np.ndarray, axes: np.ndarray
     diff = rel - t[..., None] * ab[None, :, :]
     d = np.sqrt((diff * diff).sum(axis=2).min(axis=1))
     normals = _axes(poly) if axes is None else axes
-    inside = np.all((rel * normals).sum(axis=2) <= 0.0, axis=1)
+    inside = np.all((rel * normals).sum(axis=2) >= 0.0, axis=1)  # on the inner side of every edge
     return np.where(inside, 0.0, d)
 
 

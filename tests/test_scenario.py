@@ -226,6 +226,14 @@ def test_keep_out_rules_can_be_turned_off_and_resized() -> None:
             assert np.min(np.linalg.norm(_sample(p) - [0.4, 0.5], axis=1)) >= 0.25 - 1e-3
 
 
+def test_a_small_keep_out_disc_is_never_covered() -> None:
+    # blocks larger than the disc: a block covering the disc's centre is as wrong as one touching its rim
+    s = _random(count=6, classes=["X2-Y2-Z2", "X1-Y4-Z2"], keep_out={"base": {"center": [0.45, 0.5], "radius": 0.005}})
+    for seed in range(120):
+        for p in s.layout(seed):
+            assert not _inside(p, np.array([[0.45, 0.5]]), tol=-0.005).any(), f"seed {seed}: {p.id} covers the disc"
+
+
 def test_random_blocks_keep_clear_of_class_targets() -> None:
     s = parse_scenario(
         {
