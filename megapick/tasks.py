@@ -14,10 +14,10 @@ planner node did after each acknowledgement). Each call:
    the order decides the place -> next-pick legs; an exact search (dynamic programming over
    subsets) up to ``TaskPlannerConfig.exhaustive_max`` blocks, else nearest-next improved by 2-opt / relocation;
 4. gives the first block its destination: the class target; if a placed block occupies it, a
-   level higher on that stack (pitch = body height + 0.4 mm, 0.0379 m for Z2 bodies) when the
-   target allows stacking, else the nearest free slot of a small grid around the target that
-   overlaps no placed or waiting block, no other class's target, the ledge, the area below the
-   robot base, and stays on the table.
+   level higher on that stack (:func:`stack_pitch`: 0.0379 m for Z2 bodies, 0.0211 m for Z1) when
+   the target allows stacking and the class has a flat top, else the nearest free slot of a small
+   grid around the target that overlaps no placed or waiting block, no other class's target, the
+   ledge, the area below the robot base, and stays on the table.
 
 Distances are horizontal (xy) tool travel in metres; the cost is a proxy for cycle time.
 """
@@ -33,7 +33,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from megapick.catalog import BODY_Z2, CATALOG, STACK_PITCH_Z2, BlockClass
+from megapick.catalog import BODY_Z2, CATALOG, SHELL, STACK_PITCH_Z2, STUD_HEIGHT, BlockClass
 from megapick.errors import MegapickError
 from megapick.workcell import BASE_KEEP_OUT_CENTER, BASE_KEEP_OUT_RADIUS, LEDGE, TABLE, TABLE_TOP_Z
 
@@ -81,6 +81,8 @@ class TaskPlannerConfig:
         occupied_radius: a target counts as occupied by a placed block within this distance (m).
         support_margin: a class target's centre must lie this far inside the table edge (m); its
             footprint may overhang (the course's default targets at y 0.774 overhang by 5.5 mm).
+        stack_shaped: also stack CHAMFER / TWINFILLET / FILLET blocks (their sloped tops let a
+            stacked block slide: 4-8 mm in pybullet, beyond the 5 mm tolerance), else use a slot.
     """
 
     ordering: str = "auto"
@@ -95,6 +97,7 @@ class TaskPlannerConfig:
     placed_radius: float = 0.025
     occupied_radius: float = 0.02
     support_margin: float = 0.01
+    stack_shaped: bool = False
 
     def __post_init__(self) -> None:
         if self.ordering not in ("auto", "nearest", "exhaustive", "list"):
@@ -241,9 +244,23 @@ def _footprint(cls: BlockClass | None, x: float, y: float, yaw: float, resting: 
     return Footprint(x, y, sx, sy, yaw)
 
 
-def stack_pitch(cls: BlockClass) -> float:
-    """Height (m) a block of ``cls`` adds to a stack: its body height plus the stud gap (0.0379 for Z2)."""
-    return float(cls.body_height) + STACK_INTERFERENCE
+def stack_pitch(lower: BlockClass, upper: BlockClass | None = None) -> float:
+    """Height (m) of the bottom of ``upper`` above the bottom of ``lower`` when stacked on it.
+
+    The upper block's hollow underside (``body_height - SHELL`` deep) swallows the lower block's
+    studs (``STUD_HEIGHT`` tall) if it is deep enough, and the upper block then rests on the lower
+    body: pitch = body height (Z2: 0.0375, 0.0379 with the measured 0.4 mm gap). A Z1 underside
+    (17.3 mm) is shallower than the studs (19.5 mm), so it rests on the stud tops instead:
+    0.0185 + 0.0195 - 0.0173 = 0.0207 (+ the gap). Settled stacks in pybullet measured 0.0375
+    (Z2) and 0.0207 (Z1) with the catalog's collision pieces.
+
+    Args:
+        lower: class of the block below.
+        upper: class of the block placed on it (default: the same class).
+    """
+    upper = upper or lower
+    seat = max(float(lower.body_height), float(lower.body_height) + STUD_HEIGHT - (float(upper.body_height) - SHELL))
+    return seat + STACK_INTERFERENCE
 
 
 def _dist(a: np.ndarray, b: np.ndarray) -> float:
@@ -637,11 +654,13 @@ class TaskPlanner:
             why_slot = f"target occupied by {tower[-1].key} and the target does not allow stacking"
         elif any(p.cls != block.cls for p in tower):
             why_slot = "target occupied by a block of another class"
+        elif getattr(cls, "shape", "plain") != "plain" and not c.stack_shaped:
+            why_slot = f"class {block.cls} has a {cls.shape} top, on which a stacked block slides (stack_shaped off)"
         elif len(tower) >= c.max_stack_levels:
             why_slot = f"the stack at the target has {len(tower)} blocks (max_stack_levels {c.max_stack_levels})"
         else:
             top = max(tower, key=lambda p: p.level)
-            z = float(top.position[2]) + stack_pitch(self.catalog.get(top.cls, cls))
+            z = float(top.position[2]) + stack_pitch(self.catalog.get(top.cls, cls), cls)
             level = top.level + 1
             return (
                 np.array([tx, ty, z]),

@@ -63,9 +63,11 @@ def test_free_target_gets_the_class_target():
     assert np.allclose(task.target_position, (*DEFAULT_TARGETS["X1-Y2-Z2"], TABLE_TOP_Z), atol=TOL)
 
 
-@pytest.mark.parametrize(("cls", "pitch"), [("X1-Y2-Z2", 0.0379), ("X1-Y4-Z1", 0.0185 + 0.0004)])
+# Z2: the body height plus the measured 0.4 mm; Z1: the underside (17.3 mm) is shallower than the studs
+# (19.5 mm), so the block rests on the stud tops: 18.5 + 19.5 - 17.3 = 20.7 mm (pybullet: 0.0207) + 0.4 mm
+@pytest.mark.parametrize(("cls", "pitch"), [("X1-Y2-Z2", 0.0379), ("X1-Y4-Z1", 0.0207 + 0.0004), ("X1-Y2-Z1", 0.0211)])
 def test_occupied_target_stacks_at_the_class_pitch(cls, pitch):
-    assert stack_pitch(CATALOG[cls]) == pytest.approx(pitch, abs=1e-12)
+    assert stack_pitch(CATALOG[cls]) == pytest.approx(pitch, abs=1e-9)
     tp = TaskPlanner(Scen())
     blocks = [det("a", cls, 0.3, 0.5), det("b", cls, 0.2, 0.3), det("c", cls, 0.4, 0.6)]
     done: set[str] = set()
@@ -293,3 +295,16 @@ def test_works_with_sensing_detected_block():
     )
     task = TaskPlanner(Scen()).next_task([b], None, set(), tool_position=(0.5, 0.5))
     assert task.key == b.key and task.kind is TargetKind.TARGET
+
+
+def test_shaped_tops_are_not_stacked_by_default():
+    for cfg, kind in ((TaskPlannerConfig(), TargetKind.SLOT), (TaskPlannerConfig(stack_shaped=True), TargetKind.STACK)):
+        tp = TaskPlanner(Scen(), config=cfg)
+        blocks = [det("a", "X1-Y3-Z2-FILLET", 0.3, 0.5), det("b", "X1-Y3-Z2-FILLET", 0.2, 0.4)]
+        t1 = tp.next_task(blocks, None, set(), tool_position=(0.3, 0.5))
+        blocks = [b if b.id != t1.block.id else replace(b, position=t1.target_position.copy()) for b in blocks]
+        t2 = tp.next_task(blocks, None, {t1.block.id}, tool_position=(0.3, 0.5))
+        assert t1.kind is TargetKind.TARGET and t2.kind is kind, (cfg, t2.reason)
+        if kind is TargetKind.SLOT:
+            assert "fillet top" in t2.reason
+            _check_slot(tp, t2, "X1-Y3-Z2-FILLET")
