@@ -22,7 +22,6 @@ holes (NaN) at depth discontinuities and a few random dropouts, no data closer t
 from __future__ import annotations
 
 import ctypes
-import dataclasses
 import logging
 import math
 import os
@@ -38,6 +37,7 @@ import pybullet as p
 from megapick import workcell
 from megapick.errors import MegapickError
 from megapick.scenario import CameraSpec
+from megapick.scenario import table_region as scenario_table_region
 from perception.camera import CameraModel
 
 log = logging.getLogger(__name__)
@@ -45,12 +45,10 @@ log = logging.getLogger(__name__)
 NEAR = 0.05  # m, clipping planes of the render
 FAR = 6.0
 MIN_RANGE = 0.3  # m: the ZED2 reports nothing closer
-TABLE_REGION_HEIGHT = 0.08  # m above the table top that the default region must show (blocks up to 57 mm)
-TABLE_REGION_MARGIN = 16  # px at 1920 px width (scaled with the sensor width)
 EDGE_JUMP = 0.02  # m: a neighbour this much farther/closer makes a depth edge
 EDGE_DROP = 0.6  # probability that a depth-edge pixel has no data
 DROPOUT = 0.002  # probability that any pixel has no data
-RGB_NOISE = 2.0  # grey levels, sigma
+RGB_NOISE = 2.0  # grey levels, sigma (luminance noise, equal on R, G, B)
 LIGHT_DIRECTION = (0.0, 0.0, 1.0)  # towards the light (world); a tilted light gives EGL shadow-map artefacts
 
 RENDERERS = ("auto", "egl", "tiny")
@@ -212,21 +210,9 @@ def sensor_model(spec: CameraSpec) -> CameraModel:
     return CameraModel.from_fov(int(spec.width), int(spec.height), float(spec.hfov), T)
 
 
-def table_region(full: CameraModel) -> tuple[int, int, int, int]:
-    """Crop (u0, v0, u1, v1) of the sensor image that shows the table top and what stands on it."""
-    lo, hi = workcell.TABLE.lower, workcell.TABLE.upper
-    top = workcell.TABLE_TOP_Z
-    corners = np.array(
-        [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (top, top + TABLE_REGION_HEIGHT)]
-    )
-    margin = max(2, round(TABLE_REGION_MARGIN * full.width / 1920))
-    return full.region_of(corners, margin=margin)
-
-
 def default_spec() -> CameraSpec:
     """The ZED2 at the reference pose, 1920x1080, rendering only the table's region."""
-    spec = CameraSpec()
-    return dataclasses.replace(spec, region=table_region(sensor_model(spec)))
+    return CameraSpec(region="table")
 
 
 def resolve_region(spec: CameraSpec, full: CameraModel) -> tuple[int, int, int, int]:
@@ -234,8 +220,8 @@ def resolve_region(spec: CameraSpec, full: CameraModel) -> tuple[int, int, int, 
     region = spec.region
     if region is None or region == "full":
         return (0, 0, full.width, full.height)
-    if region == "table":
-        return table_region(full)
+    if region == "table":  # the scenario schema owns the definition of the table's crop
+        return scenario_table_region(spec.width, spec.height, spec.hfov, spec.position, spec.rotation)
     if isinstance(region, str):
         raise MegapickError(f"unknown camera region {region!r}: use 'table', 'full' or (u0, v0, u1, v1)")
     try:
@@ -393,22 +379,24 @@ class SimCamera:
     # --- noise model ----------------------------------------------------------------------------
     def noisy_depth(self, depth: np.ndarray) -> np.ndarray:
         """Stereo-like depth noise: sigma = depth_noise * z**2, holes at edges, dropouts, min range."""
-        z = depth.astype(np.float64)
-        sigma0 = float(getattr(self.spec, "depth_noise", workcell.CAMERA_DEPTH_NOISE))
-        out = z + self.rng.standard_normal(z.shape) * sigma0 * z**2
-        edges = depth_edges(z, EDGE_JUMP)
-        drop = (edges & (self.rng.random(z.shape) < EDGE_DROP)) | (self.rng.random(z.shape) < DROPOUT)
+        z = np.asarray(depth, dtype=np.float32)
+        sigma0 = np.float32(getattr(self.spec, "depth_noise", workcell.CAMERA_DEPTH_NOISE))
+        out = z + self.rng.standard_normal(z.shape, dtype=np.float32) * (sigma0 * z * z)
+        u = self.rng.random(z.shape, dtype=np.float32)  # one draw decides both kinds of hole
+        drop = (u < DROPOUT) | ((u < EDGE_DROP) & depth_edges(z, EDGE_JUMP))
         out[drop | ~(z >= MIN_RANGE)] = np.nan
-        return out.astype(np.float32)
+        return out
 
     def noisy_rgb(self, rgb: np.ndarray) -> np.ndarray:
-        noisy = rgb.astype(np.float32) + self.rng.standard_normal(rgb.shape, dtype=np.float32) * RGB_NOISE
+        """Grey-level (luminance) Gaussian noise of ``RGB_NOISE`` levels, the same on the three channels."""
+        n = self.rng.standard_normal(rgb.shape[:2], dtype=np.float32) * np.float32(RGB_NOISE)
+        noisy = rgb.astype(np.float32) + n[..., None]
         return np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
 
 
 def depth_edges(z: np.ndarray, jump: float) -> np.ndarray:
     """(H, W) bool: pixels next to a depth discontinuity larger than ``jump`` (m), grown by one pixel."""
-    zz = np.where(np.isfinite(z), z, FAR)
+    zz = np.where(np.isfinite(z), z, np.float32(FAR))
     e = np.zeros(z.shape, dtype=bool)
     dx = np.abs(np.diff(zz, axis=1)) > jump
     dy = np.abs(np.diff(zz, axis=0)) > jump

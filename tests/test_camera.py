@@ -12,7 +12,7 @@ from megapick import workcell
 from megapick.cell import Cell
 from megapick.errors import MegapickError
 from megapick.scenario import CameraSpec
-from megapick.sensor import SimCamera, depth_edges, resolve_region, sensor_model, table_region
+from megapick.sensor import SimCamera, default_spec, depth_edges, resolve_region, sensor_model
 from perception.camera import CameraModel
 from perception.errors import PerceptionError
 
@@ -100,7 +100,8 @@ def test_misuse_raises_perception_error():
 
 def test_default_region_holds_the_table_and_is_a_fraction_of_the_sensor():
     full = reference_camera()
-    u0, v0, u1, v1 = table_region(full)
+    spec = default_spec()
+    u0, v0, u1, v1 = resolve_region(spec, sensor_model(spec))
     crop = full.crop(u0, v0, u1, v1)
     lo, hi = workcell.TABLE.lower, workcell.TABLE.upper
     corners = np.array([[x, y, 0.87 + dz] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for dz in (0.0, 0.057)])
