@@ -156,6 +156,7 @@ class SweepConfig:
         perception: perception mode for every job.
         job: the job runner, ``"module:function"`` (or a module-level callable) ``Job -> RunRecord | dict``.
         plots: write the comparison plots.
+        rerun_crashed: on resume, run the jobs recorded as crashed again (their old rows are removed).
     """
 
     scenarios: tuple[str, ...]
@@ -166,6 +167,7 @@ class SweepConfig:
     perception: str = "oracle"
     job: str | Callable[[Job], Any] = DEFAULT_JOB
     plots: bool = True
+    rerun_crashed: bool = False
 
     def __post_init__(self) -> None:
         if not self.scenarios or not self.planners or not self.seeds:
@@ -379,6 +381,22 @@ class ResultsFile:
                     w.writerow([r.get(c, "") for c in RESULT_COLUMNS])
             self.path.write_text(buf.getvalue(), encoding="utf-8")
 
+    def drop_crashed(self) -> set[str]:
+        """Remove the rows of crashed jobs (so they run again); returns their keys."""
+        rows = read_results(self.path)
+        crashed = {r["job"] for r in rows if r.get("job_status") == JobStatus.CRASHED.value}
+        if crashed:
+            self._f.close()
+            buf = io.StringIO()
+            w = csv.writer(buf, lineterminator="\n")
+            w.writerow(RESULT_COLUMNS)
+            for r in rows:
+                if r["job"] not in crashed:
+                    w.writerow([_cell(r.get(c)) for c in RESULT_COLUMNS])
+            self.path.write_text(buf.getvalue(), encoding="utf-8")
+            self._f = self.path.open("a", newline="", encoding="utf-8")
+        return crashed
+
     def finished(self) -> set[str]:
         """Keys of the jobs already in the file."""
         return {r["job"] for r in read_results(self.path) if r.get("job")}
@@ -432,6 +450,10 @@ class Sweep:
         self.out.mkdir(parents=True, exist_ok=True)
         results = ResultsFile(self.csv)
         all_jobs = self.jobs()
+        if self.config.rerun_crashed:
+            again = results.drop_crashed()
+            if again:
+                log.info("running %d crashed job(s) again", len(again))
         finished = results.finished()
         todo = [j for j in all_jobs if j.key not in finished]
         log.info("sweep: %d jobs, %d already done, %d to run", len(all_jobs), len(all_jobs) - len(todo), len(todo))
@@ -506,10 +528,12 @@ class Sweep:
         futures: dict[Future, Job] = {ex.submit(execute_job, j, self.config.job): j for j in jobs}
         broken: list[Job] = []
         try:
+            order = {fut: i for i, fut in enumerate(futures)}
             pending = set(futures)
             while pending:
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for fut in done:
+                interrupted = False
+                for fut in sorted(done, key=order.__getitem__):  # every finished job is kept, in grid order
                     job = futures[fut]
                     try:
                         res = fut.result()
@@ -517,13 +541,17 @@ class Sweep:
                         broken.append(job)
                         continue
                     except KeyboardInterrupt:
-                        raise
+                        interrupted = True
+                        continue
                     except Exception as exc:  # noqa: BLE001 - e.g. the job could not be sent to the worker
                         reason = f"{type(exc).__name__}: {exc}"
                         res = JobResult(job, JobStatus.CRASHED, tuple(crash_rows(job, reason)), reason)
                     if res.status is JobStatus.INTERRUPTED:
-                        raise KeyboardInterrupt
+                        interrupted = True
+                        continue
                     record(res)
+                if interrupted:
+                    raise KeyboardInterrupt
         except BaseException:
             procs = list((getattr(ex, "_processes", None) or {}).values())
             ex.shutdown(wait=False, cancel_futures=True)

@@ -154,6 +154,12 @@ def test_crashing_job_is_recorded_and_the_sweep_goes_on(tmp_path):
     # resume skips crashed jobs too: nothing runs again
     again = Sweep(_config(tmp_path, crashy_job, planners=("fast", "broken"), seeds=range(2))).run()
     assert again.done == 0 and again.skipped == 4 and len(read_results(res.csv)) == len(rows)
+    # --rerun-crashed: the crashed jobs run again (now fixed), their old rows are replaced
+    cfg = _config(tmp_path, fake_job, planners=("fast", "broken"), seeds=range(2))
+    fixed = Sweep(SweepConfig(**{**cfg.__dict__, "rerun_crashed": True})).run()
+    assert fixed.done == 2 and fixed.skipped == 2 and fixed.crashed == 0
+    rows = read_results(res.csv)
+    assert len(rows) == 12 and all(r["job_status"] == "ok" for r in rows) and len(set(_keys(rows))) == 12
 
 
 def test_keyboard_interrupt_keeps_finished_rows_and_resume_completes(tmp_path):
@@ -250,5 +256,10 @@ def test_keyboard_interrupt_in_a_worker_process_stops_the_sweep(tmp_path, monkey
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")]))
     cfg = _config(tmp_path, "test_sweep:interrupting_job", planners=("fast",), seeds=range(6), workers=1)
     res = Sweep(cfg).run()
-    assert res.status is SweepStatus.INTERRUPTED and res.done == 3
-    assert sorted({r["seed"] for r in read_results(res.csv)}) == [0, 1, 2]
+    assert res.status is SweepStatus.INTERRUPTED
+    seeds = {r["seed"] for r in read_results(res.csv)}
+    # the jobs before it finished; the interrupted one is not recorded (jobs queued behind it may have finished too)
+    assert {0, 1, 2} <= seeds and 3 not in seeds and res.done == len(seeds)
+    res = Sweep(_config(tmp_path, "test_sweep:fake_job", planners=("fast",), seeds=range(6), workers=1)).run()
+    rows = read_results(res.csv)
+    assert res.status is SweepStatus.COMPLETE and len(rows) == 18 and len(set(_keys(rows))) == 18

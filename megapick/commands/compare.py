@@ -28,6 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--out", type=Path, default=Path("results/compare"), metavar="DIR", help="output folder (rerun to resume)"
     )
     parser.add_argument("--no-plots", action="store_true", help="skip the comparison plots")
+    parser.add_argument("--rerun-crashed", action="store_true", help="on resume, run the crashed jobs again")
     parser.add_argument("--job", default=None, metavar="MODULE:FUNC", help=argparse.SUPPRESS)  # testing hook
 
 
@@ -88,6 +89,7 @@ def run(args: argparse.Namespace) -> int:
         perception=args.perception,
         job=args.job or DEFAULT_JOB,
         plots=not args.no_plots,
+        rerun_crashed=args.rerun_crashed,
     )
     sweep = Sweep(config)
     total = len(sweep.jobs())
