@@ -354,16 +354,22 @@ def _scaled(
 def timeline_segments(run: RunRecord, events: Sequence[tuple[float, str, str]] = (), end_time: float | None = None):
     """Per-block bars on the KPI clock: perception, planning, then motion.
 
-    Planning is split by the block's ``plan_*`` phases and motion by the events (else by the
-    block's motion phases); the parts are scaled so each kind adds up to its KPI field.
+    Blocks follow each other in the order they were executed (their first event). Planning is
+    split by the block's ``plan_*`` phases and motion by the events (else by the block's motion
+    phases); the parts are scaled so each kind adds up to its KPI field.
 
     Returns:
         list of (block record, list of (kind, phase label, start s, duration s)).
     """
     motions = motion_segments(events, end_time)
+    first: dict[str, float] = {}
+    for t, block, _ in events:
+        first[block] = min(first.get(block, math.inf), float(t))
+    # execution order (first event of each block); blocks never executed keep their order, last
+    blocks = sorted(run.blocks, key=lambda b: (first.get(b.id, math.inf), run.blocks.index(b)))
     clock = 0.0
     rows = []
-    for b in run.blocks:
+    for b in blocks:
         phases = [(k, float(v)) for k, v in b.phases.items() if math.isfinite(v) and v > 0]
         plan_parts = [
             (k.removeprefix("plan_").removeprefix("plan"), v) for k, v in phases if _phase_kind(k) == "planning"

@@ -110,6 +110,15 @@ def test_timeline_segments_add_up_to_the_kpis():
         clock += total
 
 
+def test_timeline_follows_the_execution_order():
+    run, traces = synthetic(3)
+    run.blocks.reverse()  # records in another order than executed
+    rows = timeline_segments(run, traces.events, float(traces.t[-1]))
+    assert [b.id for b, _ in rows] == ["b0", "b1", "b2"]
+    starts = [segs[0][2] for _, segs in rows]
+    assert starts == sorted(starts)
+
+
 def test_motion_segments_and_block_spans():
     ev = [(0.0, "a", "approach"), (1.0, "a", "lift"), (1.5, "a", "planning"), (1.5, "b", "approach"), (3.0, "b", "end")]
     seg = motion_segments(ev)
