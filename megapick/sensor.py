@@ -49,6 +49,14 @@ EDGE_JUMP = 0.02  # m: a neighbour this much farther/closer makes a depth edge
 EDGE_DROP = 0.6  # probability that a depth-edge pixel has no data
 DROPOUT = 0.002  # probability that any pixel has no data
 RGB_NOISE = 2.0  # grey levels, sigma (luminance noise, equal on R, G, B)
+LIGHT_KEYS = (
+    "lightDirection",
+    "lightColor",
+    "lightDistance",
+    "lightAmbientCoeff",
+    "lightDiffuseCoeff",
+    "lightSpecularCoeff",
+)
 LIGHT_DIRECTION = (0.0, 0.0, 1.0)  # towards the light (world); a tilted light gives EGL shadow-map artefacts
 
 RENDERERS = ("auto", "egl", "tiny")
@@ -210,6 +218,11 @@ def sensor_model(spec: CameraSpec) -> CameraModel:
     return CameraModel.from_fov(int(spec.width), int(spec.height), float(spec.hfov), T)
 
 
+def table_region(full: CameraModel) -> tuple[int, int, int, int]:
+    """The crop (u0, v0, u1, v1) of a centred sensor image ``full`` showing the table (``scenario.table_region``)."""
+    return scenario_table_region(full.width, full.height, full.hfov, full.position, full.T_world_cam[:3, :3])
+
+
 def default_spec() -> CameraSpec:
     """The ZED2 at the reference pose, 1920x1080, rendering only the table's region."""
     return CameraSpec(region="table")
@@ -303,6 +316,11 @@ class SimCamera:
             self._model = model
         self.renderer = attach_renderer(client, str(getattr(self.spec, "renderer", "auto")))
         self._tiles = render_tiles(self._model, self.renderer)
+        # whole-image matrices (one tile): kept for callers that render themselves; exact only
+        # up to 1024 x 768 px with EGL. Prefer ``render(**lighting)``.
+        _, _, _, _, self._view, self._proj = render_tiles(
+            self._model, self.renderer if self.renderer == p.ER_TINY_RENDERER else -1
+        )[0]
         self._frames = 0
         log.debug(
             "camera %dx%d region %s of %dx%d, renderer %s",
@@ -323,8 +341,18 @@ class SimCamera:
     def renderer_name(self) -> str:
         return renderer_name(self.renderer)
 
-    def render(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Noise-free ``(rgb (H,W,3) uint8, depth (H,W) float32 m, segmentation (H,W) int32)``."""
+    def render(self, **lighting: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Noise-free ``(rgb (H,W,3) uint8, depth (H,W) float32 m, segmentation (H,W) int32)``.
+
+        Args:
+            lighting: pybullet light settings for this frame (``LIGHT_KEYS``: lightDirection,
+                lightColor, lightDistance, lightAmbientCoeff, lightDiffuseCoeff,
+                lightSpecularCoeff); default: light from ``LIGHT_DIRECTION``.
+        """
+        unknown = set(lighting) - set(LIGHT_KEYS)
+        if unknown:
+            raise MegapickError(f"unknown lighting keys {sorted(unknown)}; known: {', '.join(LIGHT_KEYS)}")
+        light = {"lightDirection": list(LIGHT_DIRECTION), **{k: v for k, v in lighting.items() if v is not None}}
         m = self._model
         rgba = np.empty((m.height, m.width, 4), dtype=np.uint8)
         buf = np.empty((m.height, m.width), dtype=np.float32)
@@ -339,9 +367,9 @@ class SimCamera:
                     viewMatrix=view,
                     projectionMatrix=proj,
                     renderer=self.renderer,
-                    lightDirection=list(LIGHT_DIRECTION),
                     shadow=1,
                     physicsClientId=self.client,
+                    **light,
                 )
 
             # the EGL plugin prints GL strings on its first frames
@@ -355,10 +383,13 @@ class SimCamera:
         seg = np.where(seg < 0, -1, seg & 0xFFFFFF).astype(np.int32)
         return rgb, depth, seg
 
-    def capture(self, noise: bool = True) -> Frame:
-        """Render one frame; with ``noise`` the depth and colour get the sensor's noise model."""
+    def capture(self, noise: bool = True, **lighting: Any) -> Frame:
+        """Render one frame; with ``noise`` the depth and colour get the sensor's noise model.
+
+        ``lighting``: as for ``render`` (e.g. randomised light for training data).
+        """
         t0 = time.perf_counter()
-        rgb, depth, seg = self.render()
+        rgb, depth, seg = self.render(**lighting)
         true_depth = depth
         if noise:
             depth = self.noisy_depth(depth)
