@@ -9,6 +9,7 @@ Quaternions are pybullet's (x, y, z, w) only inside this module: its API gives p
 from __future__ import annotations
 
 import logging
+import os
 import time as _time
 from dataclasses import dataclass
 from typing import Any
@@ -130,7 +131,14 @@ class Cell:
         if not 0 < time_step <= 0.01:
             raise MegapickError(f"time_step must be in (0, 0.01] s, got {time_step}")
         self.gui = bool(gui)
-        self.client = p.connect(p.GUI if gui else p.DIRECT)
+        if gui and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+            raise MegapickError("--gui needs a display (DISPLAY is not set); run headless without it")
+        try:
+            self.client = p.connect(p.GUI if gui else p.DIRECT)
+        except p.error as exc:  # GUI without a display
+            raise MegapickError(
+                f"pybullet could not open its {'viewer' if gui else 'DIRECT'} connection: {exc}"
+            ) from exc
         if self.client < 0:
             raise MegapickError(
                 "pybullet could not connect (GUI needs a display)" if gui else "pybullet could not connect"

@@ -199,3 +199,10 @@ def test_list_command_prints_classes_and_scenarios(capsys):
         assert name in out
     if load_scenario is not None:
         assert "assignment2" in out
+
+
+def test_gui_without_a_display_is_an_error(monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    with pytest.raises(MegapickError, match="display"):
+        Cell(gui=True)
