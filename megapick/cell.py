@@ -21,7 +21,7 @@ from megapick import ARM_JOINTS, FINGER_JOINTS, ROBOT_URDF, TCP_FRAME, workcell
 from megapick.catalog import CATALOG, BlockClass
 from megapick.errors import AssetError, MegapickError
 from megapick.gripper import Gripper, GripperWait
-from megapick.sensor import CameraSpec, Frame, SimCamera, attach_renderer, overview_model, release_client
+from megapick.sensor import CameraSpec, Frame, SimCamera, attach_renderer, overview_model, quiet, release_client
 
 log = logging.getLogger(__name__)
 
@@ -404,7 +404,8 @@ class Cell:
         """Disconnect from pybullet (idempotent)."""
         if self.client is not None and self.client >= 0 and p.isConnected(self.client):
             release_client(self.client)
-            p.disconnect(physicsClientId=self.client)
+            client = self.client
+            quiet(lambda: p.disconnect(physicsClientId=client))  # the EGL plugin says goodbye on stdout
         self.client = -1
 
     def __enter__(self) -> Cell:

@@ -67,7 +67,7 @@ _plugins: dict[int, int] = {}  # physics client -> EGL plugin id
 
 
 # --- renderer ---------------------------------------------------------------------------------
-def _quiet(fn: Callable[[], Any]) -> Any:
+def quiet(fn: Callable[[], Any]) -> Any:
     """Run ``fn`` with the C-level stdout silenced (the EGL plugin prints its GL strings)."""
     libc = ctypes.CDLL(None)
     try:
@@ -118,7 +118,7 @@ def attach_renderer(client: int, requested: str = "auto") -> int:
     loader = pkgutil.get_loader("eglRenderer")
     if loader is not None and _egl_ok is not False:
         path = loader.get_filename()
-        plugin = _quiet(lambda: p.loadPlugin(path, "_eglRendererPlugin", physicsClientId=client))
+        plugin = quiet(lambda: p.loadPlugin(path, "_eglRendererPlugin", physicsClientId=client))
     first = _egl_ok is None
     _egl_ok = plugin >= 0
     if first:
@@ -373,7 +373,7 @@ class SimCamera:
                 )
 
             # the EGL plugin prints GL strings on its first frames
-            _, _, t_rgba, t_buf, t_seg = grab() if self._frames >= 2 else _quiet(grab)
+            _, _, t_rgba, t_buf, t_seg = grab() if self._frames >= 2 else quiet(grab)
             rgba[v0:v1, u0:u1] = np.asarray(t_rgba, dtype=np.uint8).reshape(h, w, 4)
             buf[v0:v1, u0:u1] = np.asarray(t_buf, dtype=np.float32).reshape(h, w)
             seg[v0:v1, u0:u1] = np.asarray(t_seg, dtype=np.int32).reshape(h, w)
