@@ -81,17 +81,25 @@ def _label(img, text: str):
     return img
 
 
-def segmentation_colors(seg):
-    """(H, W, 3) uint8: a distinct colour per body id (golden-ratio hues), black background."""
+def segmentation_colors(seg, highlight=None):
+    """(H, W, 3) uint8: a colour per body id, black background.
+
+    Bodies in ``highlight`` (the blocks) get distinct saturated hues (golden-ratio steps), the
+    others (table, walls, robot) shades of grey, so blocks stand out.
+    """
     import colorsys
 
     import numpy as np
 
     out = np.zeros((*seg.shape, 3), dtype=np.uint8)
+    marked = sorted(highlight or ())
     for body in np.unique(seg):
         if body < 0:
             continue
-        r, g, b = colorsys.hsv_to_rgb((body * 0.618034) % 1.0, 0.75, 0.95)
+        if body in marked:
+            r, g, b = colorsys.hsv_to_rgb((marked.index(body) * 0.618034) % 1.0, 0.8, 0.95)
+        else:
+            r = g = b = 0.25 + 0.5 * ((body * 0.381966) % 1.0)
         out[seg == body] = (int(r * 255), int(g * 255), int(b * 255))
     return out
 
@@ -118,7 +126,7 @@ def composite(frame, labels: dict[int, str] | None = None):
     rgb = _label(frame.rgb.copy(), "RGB")
     d, (lo, hi) = depth_colors(frame.depth)
     _label(d, f"depth {lo:.2f}-{hi:.2f} m (NaN black)")
-    s = _label(segmentation_colors(frame.segmentation), "segmentation")
+    s = _label(segmentation_colors(frame.segmentation, set(labels or ())), "segmentation (blocks in colour)")
     return np.concatenate([rgb, d, s], axis=1)
 
 
