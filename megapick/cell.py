@@ -18,7 +18,8 @@ import numpy as np
 import pybullet as p
 
 from megapick import ARM_JOINTS, FINGER_JOINTS, ROBOT_URDF, TCP_FRAME, workcell
-from megapick.catalog import CATALOG, BlockClass
+from megapick.blockbody import spawn_block
+from megapick.catalog import CATALOG
 from megapick.errors import AssetError, MegapickError
 from megapick.gripper import Gripper, GripperWait
 from megapick.sensor import CameraSpec, Frame, SimCamera, attach_renderer, overview_model, quiet, release_client
@@ -68,40 +69,6 @@ def _quaternion(R: np.ndarray) -> tuple[float, float, float, float]:
     z = np.copysign(z, R[1, 0] - R[0, 1])
     q = np.array([x, y, z, w])
     return tuple(float(v) for v in q / np.linalg.norm(q))
-
-
-def _spawn_box_block(client: int, cls: BlockClass, position, rotation, color, friction: float) -> int:
-    """A plain box of the class's bounding box (used until megapick.blockbody exists)."""
-    sx, sy, sz = cls.size
-    col = p.createCollisionShape(
-        p.GEOM_BOX, halfExtents=[sx / 2, sy / 2, sz / 2], collisionFramePosition=[0, 0, sz / 2], physicsClientId=client
-    )
-    vis = p.createVisualShape(
-        p.GEOM_BOX,
-        halfExtents=[sx / 2, sy / 2, sz / 2],
-        visualFramePosition=[0, 0, sz / 2],
-        rgbaColor=list(color),
-        physicsClientId=client,
-    )
-    body = p.createMultiBody(
-        baseMass=cls.mass,
-        baseCollisionShapeIndex=col,
-        baseVisualShapeIndex=vis,
-        basePosition=list(position),
-        baseOrientation=_quaternion(rotation),
-        baseInertialFramePosition=[0, 0, sz / 2],
-        physicsClientId=client,
-    )
-    p.changeDynamics(body, -1, lateralFriction=friction, physicsClientId=client)
-    return body
-
-
-def _spawn(client: int, cls: BlockClass, position, rotation, color, friction: float) -> int:
-    try:
-        from megapick.blockbody import spawn_block
-    except ImportError:
-        return _spawn_box_block(client, cls, position, rotation, color, friction)
-    return spawn_block(client, cls, position, rotation, color=color, friction=friction)
 
 
 class Cell:
@@ -258,7 +225,7 @@ class Cell:
                 f"block {placement.id!r}: position (3,) and rotation (3, 3) needed, got {pos.shape}, {R.shape}"
             )
         color = tuple(placement.color) if getattr(placement, "color", None) is not None else (0.8, 0.2, 0.2, 1.0)
-        body = _spawn(self.client, cls, pos, R, color, BLOCK_FRICTION)
+        body = spawn_block(self.client, cls, pos, R, color=color, friction=BLOCK_FRICTION)
         self.blocks[placement.id] = CellBlock(placement.id, cls.name, body, placement)
         return body
 
