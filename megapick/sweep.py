@@ -23,6 +23,7 @@ import logging
 import math
 import multiprocessing
 import os
+import re
 import time
 import traceback
 from collections import defaultdict
@@ -85,7 +86,7 @@ SUMMARY_KPIS: tuple[tuple[str, str, float, str, bool], ...] = (
     ("placement_error_m", "placement error", 1000.0, "mm", True),
     ("yaw_error_rad", "yaw error", 180.0 / math.pi, "deg", True),
     ("path_length_rad", "joint path length", 1.0, "rad", True),
-    ("min_sigma", "min sigma_min", 1.0, "", True),
+    ("min_sigma", "min sigma_min (median / p5 / smallest)", 1.0, "", True),
     ("collisions", "collisions", 1.0, "", False),
     ("retries", "retries", 1.0, "", False),
 )
@@ -609,11 +610,11 @@ def summarize(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
         for col, _, _, _, placed_only in SUMMARY_KPIS:
             src = placed if placed_only else rs
             med, p95, worst, n = _stats([r.get(col) for r in src])
-            if col == "min_sigma":
-                vals = [r.get(col) for r in src]
-                a = np.asarray([v for v in vals if v is not None], dtype=float)
+            if col == "min_sigma":  # small is bad: the bad tail is the 5th percentile, the worst the smallest
+                a = np.asarray([v for v in (r.get(col) for r in src) if v is not None], dtype=float)
                 a = a[np.isfinite(a)]
-                worst = float(a.min()) if len(a) else math.nan  # the smallest sigma is the worst
+                p95 = float(np.percentile(a, 5)) if len(a) else math.nan
+                worst = float(a.min()) if len(a) else math.nan
             s[col] = {"median": med, "p95": p95, "worst": worst, "n": n}
         out.append(s)
     return out
@@ -661,14 +662,17 @@ def write_summary(rows: Sequence[Mapping[str, Any]], path: Path, plots: bool = T
                 st = s[col]
                 cells.append(f"{_f(st['median'], scale)} / {_f(st['p95'], scale)} / {_f(st['worst'], scale)}")
             lines.append(f"| {label}{f' ({unit})' if unit else ''} | " + " | ".join(cells) + " |")
-    failures: dict[str, int] = defaultdict(int)
+    failures: dict[tuple[str, str], list[str]] = defaultdict(list)
     for r in rows:
         if r.get("success") is not True and r.get("failure"):
-            failures[f"{r['planner']}: {r['failure']}"] += 1
+            # reasons that differ only in their numbers are one kind of failure
+            kind = re.sub(r"[-+]?\d+(\.\d+)?(e[-+]?\d+)?", "#", str(r["failure"]))
+            failures[(str(r["planner"]), kind)].append(str(r["failure"]))
     if failures:
-        lines += ["", "## Failure reasons", "", "| planner: reason | blocks |", "|---|---|"]
-        for k, n in sorted(failures.items(), key=lambda kv: -kv[1])[:30]:
-            lines.append(f"| {k.replace('|', '/')} | {n} |")
+        lines += ["", "## Failure reasons", "", "| planner | blocks | reason (one example) |", "|---|---|---|"]
+        for (planner, _), examples in sorted(failures.items(), key=lambda kv: (-len(kv[1]), kv[0]))[:30]:
+            ex = examples[0] if len(examples[0]) <= 200 else examples[0][:197] + "..."
+            lines.append(f"| {planner} | {len(examples)} | {ex.replace('|', '/')} |")
     if plots:
         lines += [
             "",
