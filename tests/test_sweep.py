@@ -140,6 +140,7 @@ def test_sweep_writes_rows_summary_and_plots(tmp_path):
     assert stats[("all", "fast")]["blocks"] == 24
     text = res.summary.read_text()
     assert "| a | fast | 4 | 3 | 0 | 12 | 11 | 91.7 % | 75.0 % |" in text and "KPI 1-2 move" in text
+    assert "| fast | 2 | no IK solution at the target |" in text  # failure reasons counted per planner
     assert set(res.plots) == {"kpis", "success"} and all(p.stat().st_size > 5000 for p in res.plots.values())
 
 
