@@ -749,17 +749,19 @@ def write_plots(rows: Sequence[Mapping[str, Any]], out: Path) -> dict[str, Path]
     )
     ax = fig.subplots()
     for si, scen in enumerate(scenarios):
-        rates = []
+        rates, labels = [], []
         for pl in planners:
             rs = [r for r in rows if r["scenario"] == scen and r["planner"] == pl]
-            rates.append(100.0 * sum(r.get("success") is True for r in rs) / len(rs) if rs else math.nan)
+            ok = sum(r.get("success") is True for r in rs)
+            rates.append(100.0 * ok / len(rs) if rs else math.nan)
+            labels.append(f"{100.0 * ok / len(rs):.0f}%\n{ok}/{len(rs)}" if rs else "")
         x = np.arange(len(planners)) + (si - (len(scenarios) - 1) / 2) * width
         bars = ax.bar(x, rates, width * 0.9, color=colors[si % 10], alpha=0.8, label=scen)
-        for b, v in zip(bars, rates, strict=True):
+        for b, v, text in zip(bars, rates, labels, strict=True):
             if math.isfinite(v):
-                ax.text(b.get_x() + b.get_width() / 2, v + 1, f"{v:.0f}%", ha="center", va="bottom", fontsize=8)
+                ax.text(b.get_x() + b.get_width() / 2, v + 1, text, ha="center", va="bottom", fontsize=8)
     ax.set_xticks(range(len(planners)), planners, fontsize=9)
-    ax.set_ylim(0, 112)
+    ax.set_ylim(0, 118)
     ax.set_ylabel("blocks placed (%)")
     ax.set_title("block success rate per planner", fontsize=10)
     ax.grid(axis="y", alpha=0.3)
