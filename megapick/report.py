@@ -443,6 +443,7 @@ def plot_timeline(run: RunRecord, traces: RunTraces | None, path: Path) -> Path:
 # --- markdown ------------------------------------------------------------------------------------
 def _summary_lines(run: RunRecord) -> list[str]:
     ok = [b for b in run.blocks if b.success]
+    cycle = float(sum(_finite([b.kpi_2_1_total_s for b in run.blocks])))
     result = "SUCCESS" if run.success else "FAILED"
     lines = [
         f"# Run report: {run.scenario}",
@@ -463,6 +464,7 @@ def _summary_lines(run: RunRecord) -> list[str]:
         f"| KPI 1-2 move, median per placed block | {_fmt(_median([b.kpi_1_2_move_s for b in ok]), 2)} s |",
         f"| of which planning (median) | {_fmt(_median([b.kpi_1_2_planning_s for b in ok]), 2)} s |",
         f"| KPI 2-1 total, median per placed block | {_fmt(_median([b.kpi_2_1_total_s for b in ok]), 2)} s |",
+        f"| cycle time, every block (sum of KPI 2-1) | {_fmt(cycle, 1)} s |",
         f"| placement error, worst placed block | {_fmt(_worst([b.placement_error_m for b in ok]), 1, 1000)} mm |",
         f"| yaw error, worst placed block | {_fmt(_worst([b.yaw_error_rad for b in ok]), 2, 180 / math.pi)} deg |",
         f"| smallest sigma_min | {_fmt(-_worst([-b.min_sigma for b in run.blocks]), 3)} |",
@@ -481,6 +483,8 @@ def _summary_lines(run: RunRecord) -> list[str]:
     lines += [
         "",
         "The peers' totals for the two groups are the sums of their reported detection and move times.",
+        "Whole runs they reported: 5 blocks of assignment 2 in 1 min 38 s (the YOLOv5 + ICP group), 3 blocks in",
+        "184 s (the analytic IK group); compare with the cycle time above.",
         "KPI 1-2 here counts planning wall time plus simulated motion time (see docs/kpis.md).",
     ]
     return lines

@@ -83,6 +83,8 @@ def test_report_writes_tables_and_plots(tmp_path):
     assert "**FAILED**: 2 of 3 blocks placed" in text
     assert "24-25" in text and "27-28" in text  # the seed's figures for comparison
     assert "block slipped during the transfer" in text
+    cycle = sum(b.kpi_2_1_total_s for b in run.blocks)
+    assert f"| cycle time, every block (sum of KPI 2-1) | {cycle:.1f} s |" in text
     # one row per block in the per-block table, with the KPI 1-2 value of the record
     for b in run.blocks:
         row = next(line for line in text.splitlines() if line.startswith(f"| {b.id} |"))
