@@ -264,3 +264,12 @@ def test_keyboard_interrupt_in_a_worker_process_stops_the_sweep(tmp_path, monkey
     res = Sweep(_config(tmp_path, "test_sweep:fake_job", planners=("fast",), seeds=range(6), workers=1)).run()
     rows = read_results(res.csv)
     assert res.status is SweepStatus.COMPLETE and len(rows) == 18 and len(set(_keys(rows))) == 18
+
+
+def test_compare_cli_exit_status_when_a_job_crashes(tmp_path):
+    from megapick.cli import main
+
+    scen = _scenario(tmp_path)
+    argv = ["compare", scen, "--planners", "fast,broken", "--seeds", "1", "--workers", "0", "--no-plots"]
+    assert main(argv + ["--job", "test_sweep:crashy_job", "--out", str(tmp_path / "o")]) == 1
+    assert not (tmp_path / "o" / "compare_kpis.png").exists()
