@@ -27,6 +27,9 @@ from megapick.sensing import yaw_of
 log = logging.getLogger(__name__)
 
 
+CONTACT_DISTANCE = 1e-4  # m: pybullet contact points farther apart than this are not contacts
+
+
 class StepStatus(Enum):
     """Outcome of one executed or verified step."""
 
@@ -162,6 +165,8 @@ class Executor:
         robot = self.cell.robot
         now = set()
         for c in self.cell.contacts(robot):
+            if c[8] > CONTACT_DISTANCE:
+                continue  # a manifold point within pybullet's contact threshold, not touching
             a, b, la, lb = c[1], c[2], c[3], c[4]
             other, link = (b, la) if a == robot else (a, lb)
             if other == robot or other in self.allowed_bodies:

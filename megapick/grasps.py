@@ -16,9 +16,10 @@ The place pose puts the block at its target with the target yaw, modulo the clas
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any
@@ -160,10 +161,16 @@ class GraspChoice:
     places: tuple[PlacePose, ...] = field(default_factory=tuple)
     reason: str = ""
     compute_time: float = 0.0
+    pairs: tuple[tuple[ScoredGrasp, PlacePose], ...] = field(default_factory=tuple)  # usable, best first
 
     @property
     def ok(self) -> bool:
         return self.status is GraspStatus.OK
+
+    def alternative(self, i: int) -> GraspChoice:
+        """The same choice with the i-th best (grasp, place) pair as the pick and place (0 = the best)."""
+        g, p = self.pairs[i]
+        return dataclasses.replace(self, pick=g, place=p)
 
 
 # --- geometry -------------------------------------------------------------------------------------
@@ -290,6 +297,16 @@ def place_poses(
 
 
 # --- scoring --------------------------------------------------------------------------------------
+def same_branch(robot: Any, q_a: np.ndarray, q_b: np.ndarray, margin: float, samples: int = 24) -> bool:
+    """Whether the straight joint line from q_a to q_b keeps ``sigma_min`` >= margin at ``samples`` points.
+
+    IK branches (shoulder, elbow, wrist) are separated by singular configurations; a straight joint line
+    that stays clear of them is a cheap sign that both ends lie on one branch.
+    """
+    a, b = np.asarray(q_a, dtype=float), np.asarray(q_b, dtype=float)
+    return all(robot.sigma_min((1 - s) * a + s * b) >= margin for s in np.linspace(0.0, 1.0, samples))
+
+
 def joint_distance(a: np.ndarray, b: np.ndarray) -> float:
     """Cost of moving between configurations (rad): the largest joint move plus a tenth of the 2-norm."""
     d = np.abs(np.asarray(a) - np.asarray(b))
@@ -318,48 +335,68 @@ class GraspPlanner:
         self.ik = ik
         self.checker_for = checker_for
         self.config = config or GraspConfig()
-        self._cache: dict[tuple[bytes, bytes], tuple[np.ndarray | None, float, str]] = {}
+        self._refined: dict[tuple[bytes, bytes], Any] = {}
+        self._options: dict[tuple[bytes, bytes], list[tuple[np.ndarray, float]]] = {}
+        self._ik_failure: dict[tuple[bytes, bytes], tuple[float, str]] = {}
 
     def _ik(self, T: np.ndarray, q_seed: np.ndarray) -> tuple[np.ndarray | None, float, str]:
-        """Best IK branch for T: above the sigma margin, nearest to q_seed. Returns (q, sigma_min, reason).
+        """Best IK branch for T: above the sigma margin, nearest to q_seed. Returns (q, sigma_min, reason)."""
+        for q, sig in self._ik_options(T, q_seed):
+            return q, sig, ""
+        return None, *self._ik_failure[self._key(T, q_seed)]
 
-        A warm start from ``q_seed`` is tried first (a few ms); it is kept when it lies on the seed's branch,
-        otherwise every branch is enumerated.
+    def _key(self, T: np.ndarray, q_seed: np.ndarray) -> tuple[bytes, bytes]:
+        return np.round(T, 6).tobytes(), np.round(q_seed, 6).tobytes()
+
+    def _ik_options(self, T: np.ndarray, q_seed: np.ndarray) -> Iterator[tuple[np.ndarray, float]]:
+        """IK solutions for T above the sigma margin, best first: (q, sigma_min).
+
+        A warm start from ``q_seed`` comes first when it lies on the seed's branch (a few ms); the other
+        branches are enumerated only when asked for, ordered by same branch first, then joint distance.
+        Results are cached per (pose, seed); when there is none, ``_ik_failure`` holds (sigma, reason).
         """
-        key = (np.round(T, 6).tobytes(), np.round(q_seed, 6).tobytes())
-        if key in self._cache:
-            return self._cache[key]
-        out = self._ik_uncached(T, q_seed)
-        self._cache[key] = out
-        return out
+        key = self._key(T, q_seed)
+        seen: list[np.ndarray] = []
+        first = self._refined.get(key, "unset")
+        if isinstance(first, str):
+            first = None
+            refine = getattr(self.ik, "refine", None)
+            if refine is not None:
+                r = refine(T, q_seed)
+                if r.ok and r.q is not None and self.same_branch(q_seed, r.q):
+                    first = (np.asarray(r.q, dtype=float), self.robot.sigma_min(r.q))
+            self._refined[key] = first
+        if first is not None:
+            seen.append(first[0])
+            yield first
+        if key not in self._options:
+            self._options[key] = self._enumerate(T, q_seed)
+        for q, sig in self._options[key]:
+            if any(np.abs(q - x).max() < 1e-3 for x in seen):
+                continue
+            yield q, sig
 
-    def _ik_uncached(self, T: np.ndarray, q_seed: np.ndarray) -> tuple[np.ndarray | None, float, str]:
-        refine = getattr(self.ik, "refine", None)
-        if refine is not None:
-            r = refine(T, q_seed)
-            if r.ok and r.q is not None and self.same_branch(q_seed, r.q):
-                return np.asarray(r.q, dtype=float), self.robot.sigma_min(r.q), ""
+    def _enumerate(self, T: np.ndarray, q_seed: np.ndarray) -> list[tuple[np.ndarray, float]]:
+        key = self._key(T, q_seed)
         results = self.ik.solve_all(T, q_current=q_seed)
         ok = [r for r in results if r.ok and r.q is not None]
         if not ok:
             reason = results[0].reason if results else "no IK solution"
-            return None, 0.0, f"unreachable: {reason}"
+            self._ik_failure[key] = (0.0, f"unreachable: {reason}")
+            return []
         good = [r for r in ok if self.robot.sigma_min(r.q) >= self.config.sigma_min_margin]
         if not good:
-            best = max(ok, key=lambda r: self.robot.sigma_min(r.q))
-            return None, self.robot.sigma_min(best.q), f"singular: sigma_min {self.robot.sigma_min(best.q):.4f}"
+            best = max(self.robot.sigma_min(r.q) for r in ok)
+            self._ik_failure[key] = (best, f"singular: sigma_min {best:.4f}")
+            return []
         # IK branches are separated by singularities, which the planners keep away from (sigma_min margin):
-        # prefer a solution that the straight joint-space line from q_seed reaches without nearing one
-        same = [r for r in good if self.same_branch(q_seed, r.q)]
-        r = min(same or good, key=lambda r: joint_distance(r.q, q_seed))
-        return np.asarray(r.q, dtype=float), self.robot.sigma_min(r.q), ""
+        # prefer solutions that the straight joint-space line from q_seed reaches without nearing one
+        ranked = sorted(good, key=lambda r: (not self.same_branch(q_seed, r.q), joint_distance(r.q, q_seed)))
+        return [(np.asarray(r.q, dtype=float), self.robot.sigma_min(r.q)) for r in ranked]
 
     def same_branch(self, q_a: np.ndarray, q_b: np.ndarray, samples: int = 24) -> bool:
         """Whether the straight joint line from q_a to q_b keeps ``sigma_min`` above the margin (same IK branch)."""
-        for s in np.linspace(0.0, 1.0, samples):
-            if self.robot.sigma_min((1 - s) * np.asarray(q_a) + s * np.asarray(q_b)) < self.config.sigma_min_margin:
-                return False
-        return True
+        return same_branch(self.robot, q_a, q_b, self.config.sigma_min_margin, samples)
 
     def _near(self, T: np.ndarray, q_seed: np.ndarray) -> tuple[np.ndarray | None, float]:
         """IK nearest to q_seed (same branch): used for the pose above a grasp."""
@@ -373,13 +410,28 @@ class GraspPlanner:
             return None, 0.0
         return np.asarray(r.q, dtype=float), self.robot.sigma_min(r.q)
 
-    def score_grasp(self, cand: GraspCandidate, q_current: np.ndarray) -> ScoredGrasp:
-        """IK branches, sigma_min margin, joint distance and finger clearance of one candidate."""
+    def score_grasp(self, cand: GraspCandidate, q_current: np.ndarray, max_branches: int = 4) -> ScoredGrasp:
+        """IK branches, sigma_min margin, joint distance and finger clearance of one candidate.
+
+        The IK branches are tried best first (at most ``max_branches``); the first one whose grasp and
+        above poses are clear of the singularity margin and of collisions is scored.
+        """
+        worst: ScoredGrasp | None = None
+        for k, (q, sig) in enumerate(self._ik_options(cand.T_tcp, q_current)):
+            if k >= max_branches:
+                break
+            result = self._score_branch(cand, q, sig, q_current)
+            if result.ok:
+                return result
+            worst = worst or result
+        if worst is not None:
+            return worst
+        sig, reason = self._ik_failure.get(self._key(cand.T_tcp, q_current), (0.0, "unreachable: no IK solution"))
+        status = GraspStatus.SINGULAR if reason.startswith("singular") else GraspStatus.UNREACHABLE
+        return ScoredGrasp(cand, status, sigma_min=sig, reason=reason)
+
+    def _score_branch(self, cand: GraspCandidate, q: np.ndarray, sig: float, q_current: np.ndarray) -> ScoredGrasp:
         c = self.config
-        q, sig, reason = self._ik(cand.T_tcp, q_current)
-        if q is None:
-            status = GraspStatus.SINGULAR if reason.startswith("singular") else GraspStatus.UNREACHABLE
-            return ScoredGrasp(cand, status, sigma_min=sig, reason=reason)
         q_up, sig_up = self._near(above(cand.T_tcp, c.approach_height), q)
         if q_up is None:
             return ScoredGrasp(cand, GraspStatus.UNREACHABLE, q=q, reason="pose above the grasp unreachable")
@@ -402,7 +454,7 @@ class GraspPlanner:
                         sigma_min=sig,
                         reason=f"open fingers collide at the {where}: {pairs[:3]}",
                     )
-            clearance = min(float(checker.min_distance(q)), c.clear_cap)
+            clearance = min(float(checker.min_distance(q)), float(checker.min_distance(q_up)), c.clear_cap)
         jd = joint_distance(q_up, q_current)
         score = c.w_sigma * min(sig, c.sigma_cap) - c.w_joint * jd + c.w_clear * max(clearance, 0.0)
         return ScoredGrasp(
@@ -487,14 +539,14 @@ class GraspPlanner:
                 reason=f"no valid grasp ({reasons})",
                 compute_time=time.perf_counter() - t0,
             )
-        best: tuple[float, ScoredGrasp, PlacePose] | None = None
+        pairs: list[tuple[float, ScoredGrasp, PlacePose]] = []
         all_places: list[PlacePose] = []
         for g in usable:
             places = self.score_place(cls, g, target, target_yaw)
             all_places.extend(places)
-            for p in places:
-                if p.ok and (best is None or g.score + p.score > best[0]):
-                    best = (g.score + p.score, g, p)
+            pairs.extend((g.score + p.score, g, p) for p in places if p.ok)
+        pairs.sort(key=lambda x: -x[0])
+        best = pairs[0] if pairs else None
         dt = time.perf_counter() - t0
         if best is None:
             reasons = "; ".join(sorted({p.reason for p in all_places}))
@@ -509,4 +561,12 @@ class GraspPlanner:
             )
         _, g, p = best
         log.debug("grasp %s for %s (score %.3f), place yaw %.3f", g.candidate.name, cls_name, g.score, p.block_yaw)
-        return GraspChoice(GraspStatus.OK, g, p, tuple(scored), tuple(all_places), compute_time=dt)
+        return GraspChoice(
+            GraspStatus.OK,
+            g,
+            p,
+            tuple(scored),
+            tuple(all_places),
+            compute_time=dt,
+            pairs=tuple((a, b) for _, a, b in pairs),
+        )

@@ -35,7 +35,7 @@ import numpy as np
 from megapick import ROBOT_SRDF, ROBOT_URDF, TCP_FRAME
 from megapick.catalog import CATALOG
 from megapick.errors import MegapickError
-from megapick.grasps import GraspChoice, GraspConfig, GraspPlanner, above, pose, rot_z
+from megapick.grasps import GraspChoice, GraspConfig, GraspPlanner, above, pose, rot_z, same_branch
 from megapick.planners import PlannerSpec
 from megapick.sensing import DetectedBlock
 
@@ -76,6 +76,9 @@ class MotionConfig:
             (no stop above the block or the target); the pieces are split again at the junctions. Off by
             default: measured on assignment 2 it saved only ~0.2 s of motion per block for as much extra
             planning time (TOPP-RA must still slow down hard at the rounded corners).
+        sampling_alternatives: (grasp, place) pairs tried in turn when the motion of the best one cannot be
+            planned (sampling planners: each failure may cost a planning budget).
+        seed_alternatives: the same for seed-linear (its failures are quick: a joint limit, a singularity).
         corner_radius: blended corners are cut within this joint distance of the junction (rad); the cut
             pieces are collision-checked again.
     """
@@ -91,6 +94,8 @@ class MotionConfig:
     seed_near_speed: float = 0.1
     seed_approach_height: float = 0.18
     blend: bool = False
+    sampling_alternatives: int = 2
+    seed_alternatives: int = 4
     corner_radius: float = 0.2
 
 
@@ -384,138 +389,31 @@ class MotionPlanner:
     def _cartesian(
         self, name: str, q_start: np.ndarray, T_goal: np.ndarray, holding: bool, checker: Any
     ) -> tuple[Segment | None, str]:
-        """A straight tool-space segment, timed (TOPP-RA or the seed's constant speed)."""
-        from planning.cartesian import straight_line
-
+        """A straight tool line of seed-linear, at the seed's near speed."""
         t0 = time.perf_counter()
-        if self._baseline is not None:
-            res = self._baseline.move_linear(q_start, T_goal, self.config.seed_near_speed)
-            if not _ok(res):
-                return None, f"{name}: seed straight line failed: {res.reason}"
-            traj = res.trajectory
-            _, q, _, _ = traj.sample_uniform(50.0)
-            return Segment(
-                name,
-                traj,
-                holding=holding,
-                planning_s=time.perf_counter() - t0,
-                path_length=path_length(q),
-                min_sigma=self._sigma_along(q),
-            ), ""
-        res = straight_line(
-            self.robot,
-            self.ik,
-            q_start,
-            T_goal,
-            step=self.config.cartesian_step,
-            sigma_min_margin=self.config.sigma_min_margin,
-        )
+        res = self._baseline.move_linear(q_start, T_goal, self.config.seed_near_speed)
         if not _ok(res):
-            return None, f"{name}: straight line failed: {res.reason}"
-        path = np.asarray(res.path, dtype=float)
-        if checker is not None:
-            chk = checker.check_path(path, resolution=self.config.check_resolution)
-            if not chk.ok:
-                return None, f"{name}: straight line collides: {checker.colliding_pairs(chk.first_bad_q)[:3]}"
-        traj, why = self._time(path, holding)
-        if traj is None:
-            return None, f"{name}: {why}"
+            return None, f"{name}: seed straight line failed: {res.reason}"
+        traj = res.trajectory
+        _, q, _, _ = traj.sample_uniform(50.0)
         return Segment(
             name,
             traj,
             holding=holding,
             planning_s=time.perf_counter() - t0,
-            path_length=path_length(path),
-            min_sigma=self._sigma_along(path),
-            path=path,
-        ), ""
-
-    def _reverse(self, name: str, of: Segment, holding: bool, checker: Any) -> tuple[Segment | None, str]:
-        """The straight segment ``of`` travelled backwards (lift = reversed descent, retreat = reversed place).
-
-        The path is checked again in this segment's collision world; its timing is the time-reversed
-        trajectory when the limits are the same, else TOPP-RA under this segment's limits.
-        """
-        t0 = time.perf_counter()
-        path = of.path[::-1].copy()
-        if checker is not None:
-            chk = checker.check_path(path, resolution=self.config.check_resolution)
-            if not chk.ok:
-                return None, f"{name}: straight line collides: {checker.colliding_pairs(chk.first_bad_q)[:3]}"
-        same = holding == of.holding or np.allclose(self.limits.acceleration, self.holding_limits.acceleration)
-        if same:
-            traj = reversed_trajectory(of.trajectory)
-        else:
-            traj, why = self._time(path, holding)
-            if traj is None:
-                return None, f"{name}: {why}"
-        return Segment(
-            name,
-            traj,
-            holding=holding,
-            planning_s=time.perf_counter() - t0,
-            path_length=of.path_length,
-            min_sigma=of.min_sigma,
-            path=path,
+            path_length=path_length(q),
+            min_sigma=self._sigma_along(q),
         ), ""
 
     def _free(
-        self, name: str, q_start: np.ndarray, q_goal: np.ndarray, T_goal: np.ndarray, holding: bool, checker: Any
+        self, name: str, q_start: np.ndarray, q_goal: np.ndarray | None, T_goal: np.ndarray, holding: bool, checker: Any
     ) -> tuple[Segment | None, str]:
-        """A free move: OMPL path + TOPP-RA (sampling planners) or the seed's checkpoint transfer."""
+        """A free move of seed-linear: the seed's transfer via the checkpoint on the goal's side."""
         t0 = time.perf_counter()
-        if self._baseline is not None:
-            res = self._baseline.transfer(q_start, T_goal)
-            if not _ok(res):
-                return None, f"{name}: seed transfer failed: {res.reason}"
-            traj = res.trajectory
-            _, q, _, _ = traj.sample_uniform(50.0)
-            return Segment(
-                name,
-                traj,
-                holding=holding,
-                planning_s=time.perf_counter() - t0,
-                path_length=path_length(q),
-                min_sigma=self._sigma_along(q),
-            ), ""
-        from planning.registry import make_planner
-
-        self._calls += 1
-        planner = make_planner(
-            self.spec.library_name,
-            checker.robot,
-            checker,
-            time_limit=self.spec.time_limit,
-            simplify=self.spec.simplify,
-            simplify_time=self.config.simplify_time,
-            resolution=self.config.check_resolution,
-            # OMPL's RNG is global and can only be seeded before its first use: seed the first plan only
-            seed=self.seed if self._calls == 1 and not MotionPlanner._ompl_seeded else None,
-            sigma_min_margin=self.config.sigma_min_margin,
-        )
-        MotionPlanner._ompl_seeded = True
-        res = planner.plan(np.asarray(q_start, dtype=float), np.asarray(q_goal, dtype=float))
+        res = self._baseline.transfer(q_start, T_goal)
         if not _ok(res):
-            return (
-                None,
-                f"{name}: {self.spec.name} found no path ({getattr(res.status, 'name', res.status)}: {res.reason})",
-            )
-        path = np.asarray(res.path, dtype=float)
-        traj, why = self._time(path, holding)
-        if traj is None:
-            return None, f"{name}: {why}"
-        ok, why = self._recheck(traj, checker)
-        if not ok:
-            # the spline strayed from the checked segments: densify the path and time it again
-            from planning.collision import densify
-
-            dense, _ = densify(path, 0.02)
-            traj, why2 = self._time(dense, holding)
-            if traj is None:
-                return None, f"{name}: {why2}"
-            ok, why = self._recheck(traj, checker)
-            if not ok:
-                return None, f"{name}: {why}"
+            return None, f"{name}: seed transfer failed: {res.reason}"
+        traj = res.trajectory
         _, q, _, _ = traj.sample_uniform(50.0)
         return Segment(
             name,
@@ -532,6 +430,15 @@ class MotionPlanner:
         from planning.registry import make_planner
 
         self._calls += 1
+        # the sigma_min margin keeps the arm on its IK branch; when the two ends lie on different branches
+        # the move has to cross a singular configuration, which is harmless in joint space: no margin then
+        margin = (
+            self.config.sigma_min_margin
+            if same_branch(self.robot, q_start, q_goal, self.config.sigma_min_margin)
+            else None
+        )
+        if margin is None:
+            log.debug("%s: the ends lie on different IK branches; planning without the sigma_min margin", name)
         planner = make_planner(
             self.spec.library_name,
             checker.robot,
@@ -541,7 +448,7 @@ class MotionPlanner:
             simplify_time=self.config.simplify_time,
             resolution=self.config.check_resolution,
             seed=self.seed if not MotionPlanner._ompl_seeded else None,
-            sigma_min_margin=self.config.sigma_min_margin,
+            sigma_min_margin=margin,
         )
         MotionPlanner._ompl_seeded = True
         res = planner.plan(np.asarray(q_start, dtype=float), np.asarray(q_goal, dtype=float))
@@ -748,96 +655,106 @@ class MotionPlanner:
         def fail(status: MotionStatus, reason: str, grasp: GraspChoice | None = None) -> MotionPlan:
             return MotionPlan(status, (), grasp, reason, time.perf_counter() - t0, target, target_yaw, timings)
 
-        checkers: dict[float, Any] = {}
+        open_checkers: dict[float, Any] = {}
 
         def open_checker(opening: float) -> Any:
-            if opening not in checkers:
-                checkers[opening] = scene.checker(opening, exclude=[block])
-            return checkers[opening]
+            if opening not in open_checkers:
+                open_checkers[opening] = scene.checker(opening, exclude=[block])
+            return open_checkers[opening]
 
         gp = GraspPlanner(self.robot, self.ik, open_checker if sampling else None, self.grasp_config)
         choice = gp.choose(block.cls, block.position, block.yaw, target, target_yaw, q_start, block.resting)
         timings["grasp"] = choice.compute_time
         if not choice.ok:
             return fail(MotionStatus.NO_GRASP, choice.reason, choice)
+        # the best (grasp, place) pair first; the next ones when a motion cannot be planned for it
+        n_alt = self.config.sampling_alternatives if sampling else self.config.seed_alternatives
+        first_failure: tuple[MotionStatus, str] | None = None
+        for i in range(min(len(choice.pairs), max(1, n_alt))):
+            alt = choice.alternative(i)
+            segs, status, why = self._plan_pair(q_start, block, others, target, alt, scene, open_checker, timings)
+            if segs is not None:
+                total = time.perf_counter() - t0
+                if i:
+                    timings["alternative"] = float(i)
+                log.debug("planned %s with %s in %.3f s (pair %d): %s", block.key, self.spec.name, total, i, timings)
+                return MotionPlan(MotionStatus.OK, tuple(segs), alt, "", total, target, target_yaw, timings)
+            log.debug("pair %d of %s failed: %s", i, block.key, why)
+            if first_failure is None:
+                first_failure = (status, why)
+        assert first_failure is not None
+        return fail(first_failure[0], first_failure[1], choice)
+
+    def _plan_pair(
+        self,
+        q_start: np.ndarray,
+        block: DetectedBlock,
+        others: Sequence[DetectedBlock],
+        target: np.ndarray,
+        choice: GraspChoice,
+        scene: Scene,
+        open_checker: Any,
+        timings: dict[str, float],
+    ) -> tuple[list[Segment] | None, MotionStatus, str]:
+        """The segments for the choice's pick and place, or None with the status and reason of the failure."""
+        sampling = self._baseline is None
         g, p = choice.pick, choice.place
         cand = g.candidate
-        T_grasp, T_place = cand.T_tcp, p.T_tcp
-        h = self.grasp_config.approach_height
-        T_above_pick, T_above_place = above(T_grasp, h), above(T_place, h)
-        T_tcp_block = np.linalg.inv(cand.T_block_tcp)
-        near_target = [
-            b for b in others if np.linalg.norm(np.asarray(b.position)[:2] - target[:2]) < self.config.target_keepout
-        ]
-
-        segs: list[Segment] = []
         if sampling:
-            approach_checker = scene.checker(cand.opening)  # every block, the target block too
-            descend_checker = open_checker(cand.opening)
+            T_tcp_block = np.linalg.inv(cand.T_block_tcp)
+            near_target = [
+                b
+                for b in others
+                if np.linalg.norm(np.asarray(b.position)[:2] - target[:2]) < self.config.target_keepout
+            ]
+            held = (block.cls, T_tcp_block)
             # the held block starts (lift) and ends (place) on its support: those two may touch the table
-            lift_checker = scene.checker(cand.width, exclude=[block], held=(block.cls, T_tcp_block))
+            lift_checker = scene.checker(cand.width, exclude=[block], held=held)
             lift_checker.allow("held_block", "table")
-            hold_checker = scene.checker(cand.width, exclude=[block], held=(block.cls, T_tcp_block))
-            place_checker = scene.checker(cand.width, exclude=[block, *near_target], held=(block.cls, T_tcp_block))
+            place_checker = scene.checker(cand.width, exclude=[block, *near_target], held=held)
             place_checker.allow("held_block", "table")
-            retreat_checker = scene.checker(cand.opening, exclude=[block, *near_target])
-        else:
-            approach_checker = descend_checker = lift_checker = hold_checker = place_checker = retreat_checker = None
-
-        if sampling:
             checkers = {
-                "approach": approach_checker,
-                "descend": descend_checker,
+                "approach": scene.checker(cand.opening),  # every block, the target block too
+                "descend": open_checker(cand.opening),
                 "lift": lift_checker,
-                "transfer": hold_checker,
+                "transfer": scene.checker(cand.width, exclude=[block], held=held),
                 "place": place_checker,
-                "retreat": retreat_checker,
+                "retreat": scene.checker(cand.opening, exclude=[block, *near_target]),
             }
-            blended, status, why = self._plan_blended(q_start, g, p, cand, checkers, timings)
-            if blended is None:
-                return fail(status, why, choice)
-            total = time.perf_counter() - t0
-            log.debug("planned %s with %s in %.3f s: %s", block.key, self.spec.name, total, timings)
-            return MotionPlan(MotionStatus.OK, tuple(blended), choice, "", total, target, target_yaw, timings)
+            return self._plan_blended(q_start, g, p, cand, checkers, timings)
 
+        # seed-linear: the seed's lines, one after the other
+        h = self.grasp_config.approach_height
+        T_grasp, T_place = cand.T_tcp, p.T_tcp
         steps = [
-            ("approach", "free", g.q_above, T_above_pick, False, approach_checker),
-            ("descend", "line", None, T_grasp, False, descend_checker),
-            ("close", "gripper", None, None, False, None),
-            ("lift", "reverse" if sampling else "line", "descend", T_above_pick, True, lift_checker),
-            ("transfer", "free", p.q_above, T_above_place, True, hold_checker),
-            ("place", "line", None, T_place, True, place_checker),
-            ("open", "gripper", None, None, False, None),
-            ("retreat", "reverse" if sampling else "line", "place", T_above_place, False, retreat_checker),
+            ("approach", "free", above(T_grasp, h)),
+            ("descend", "line", T_grasp),
+            ("close", "gripper", None),
+            ("lift", "line", above(T_grasp, h)),
+            ("transfer", "free", above(T_place, h)),
+            ("place", "line", T_place),
+            ("open", "gripper", None),
+            ("retreat", "line", above(T_place, h)),
         ]
+        segs: list[Segment] = []
         q = q_start
-        for name, kind, q_goal, T_goal, holding, checker in steps:
+        for name, kind, T_goal in steps:
             ts = time.perf_counter()
             if kind == "gripper":
                 segs.append(Segment(name, None, gripper=name, opening=cand.opening, holding=(name == "close")))
                 continue
+            holding = name in ("lift", "transfer", "place")
             if kind == "free":
-                seg, why = self._free(name, q, q_goal, T_goal, holding, checker)
+                seg, why = self._free(name, q, None, T_goal, holding, None)
                 status = MotionStatus.PLAN_FAILED
-            elif kind == "reverse":
-                seg, why = self._reverse(name, next(x for x in segs if x.name == q_goal), holding, checker)
-                status = MotionStatus.CARTESIAN_FAILED
             else:
-                seg, why = self._cartesian(name, q, T_goal, holding, checker)
+                seg, why = self._cartesian(name, q, T_goal, holding, None)
                 status = MotionStatus.CARTESIAN_FAILED
-            timings[name] = time.perf_counter() - ts
+            timings[name] = timings.get(name, 0.0) + time.perf_counter() - ts
             if seg is None:
-                return fail(status, why, choice)
+                return None, status, why
             if name == "approach":
                 seg = dataclasses.replace(seg, gripper="open", opening=cand.opening)
             segs.append(seg)
             q = seg.trajectory.end
-        total = time.perf_counter() - t0
-        log.debug(
-            "planned %s with %s in %.3f s: %s",
-            block.key,
-            self.spec.name,
-            total,
-            {k: round(v, 4) for k, v in timings.items()},
-        )
-        return MotionPlan(MotionStatus.OK, tuple(segs), choice, "", total, target, target_yaw, timings)
+        return segs, MotionStatus.OK, ""

@@ -89,6 +89,41 @@ class _Attempt:
     phases: dict[str, float] = field(default_factory=dict)
 
 
+def _task_planner(scenario: Any) -> Any:
+    """The task planner, with a local work-around (see ``_NeighbourAwareTaskPlanner``)."""
+    from megapick.tasks import TaskPlanner
+
+    class _NeighbourAwareTaskPlanner(TaskPlanner):
+        """``TaskPlanner`` that also counts blocks placed at *other* targets as occupying a class target.
+
+        Work-around: ``megapick.tasks`` (as of this writing) calls a class target free when a block it
+        placed at a neighbouring target overlaps it (the default targets of X1-Y3-Z2-FILLET and
+        X1-Y2-Z2-CHAMFER overlap by 13 mm, X2-Y2-Z2 and X1-Y4-Z1 by 10 mm), so the place descent would hit
+        that block. Here those placed blocks are handed to the destination search as blockers, which sends
+        the block to a free slot next to its target. Blocks in the target's own tower keep the stacking rule.
+        """
+
+        def _destination(self, block: Any, others: Any) -> Any:  # noqa: D401 - see the class docstring
+            placed = getattr(getattr(self, "_state", None), "placed", ())
+            t = self.targets.get(block.cls) if hasattr(self, "targets") else None
+            radius = getattr(getattr(self, "config", None), "occupied_radius", 0.02)
+            extra = []
+            if t is not None:
+                for pl in placed:
+                    if math.hypot(pl.anchor[0] - float(t.x), pl.anchor[1] - float(t.y)) <= radius:
+                        continue  # the target's own tower: stacking decides
+                    extra.append(
+                        DetectedBlock(
+                            id=pl.key, cls=pl.cls, position=np.asarray(pl.position, dtype=float), yaw=float(pl.yaw)
+                        )
+                    )
+            return super()._destination(block, [*others, *extra])
+
+    if not hasattr(TaskPlanner, "_destination"):
+        return TaskPlanner(scenario)
+    return _NeighbourAwareTaskPlanner(scenario)
+
+
 def _traces(recorder: TraceRecorder) -> Any:
     t, q, qd, sigma = recorder.arrays()
     try:
@@ -127,7 +162,6 @@ class _Run:
         config: PipelineConfig,
     ) -> None:
         from megapick.cell import Cell
-        from megapick.tasks import TaskPlanner
 
         self.t_wall0 = time.perf_counter()
         self.scenario = scenario
@@ -147,7 +181,7 @@ class _Run:
 
                 self.video = VideoRecorder(out_dir / "run.mp4", config.video_fps, *config.video_size)
             self.sensing = Perception(perception, self.cell)
-            self.tasks = TaskPlanner(scenario)
+            self.tasks = _task_planner(scenario)
             self.motion = MotionPlanner(
                 self.spec, scenario.robot, self.cell.static_boxes(), config.motion, seed=self.seed
             )
@@ -238,6 +272,7 @@ class _Run:
                 self._fail(bid, attempt.reason)
                 continue
             rec.retries += 1
+            self.extras.setdefault("retry_reasons", {}).setdefault(bid, []).append(attempt.reason)
             self._emit(bid, rec.cls, "retry", attempt.reason)
             log.info("block %s: retry %d after: %s", bid, rec.retries, attempt.reason)
 

@@ -149,8 +149,15 @@ class Perception:
                     "perception mode 'detector' needs perception.blocks.BlockPerception, which is not available "
                     f"({exc}); use --perception oracle"
                 ) from exc
+            from perception.errors import PerceptionError
+
             dims = {name: tuple(float(v) for v in c.size) for name, c in CATALOG.items()}
-            self._detector = BlockPerception(dims)
+            try:
+                self._detector = BlockPerception(dims)
+            except PerceptionError as exc:
+                raise MegapickError(
+                    f"perception mode 'detector' is not available: {exc}; use --perception oracle"
+                ) from exc
 
     def detect(self) -> SensingResult:
         """Capture a frame and report the blocks on it (see the module docstring for the two modes)."""

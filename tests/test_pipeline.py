@@ -92,3 +92,30 @@ def test_unreachable_target_fails_that_block_and_moves_the_other(repo: Path, tmp
     assert blocks["reachable"]["success"] is True
     assert blocks["reachable"]["placement_error_m"] <= 0.005
     assert data["blocks_placed"] == 1 and data["blocks_total"] == 2
+
+
+@pytest.mark.slow
+def test_a_failed_grasp_is_retried_from_a_fresh_frame(monkeypatch, tmp_path: Path) -> None:
+    """The first frame reports the block 10 cm off: the fingers close on air, the step fails, a new frame is taken."""
+    import dataclasses
+
+    from megapick import sensing
+    from megapick.pipeline import run_scenario
+
+    original = sensing.Perception._oracle
+    frames = {"n": 0}
+
+    def misreporting_oracle(self):
+        blocks = original(self)
+        frames["n"] += 1
+        if frames["n"] == 1:
+            blocks = [dataclasses.replace(b, position=b.position + np.array([0.0, 0.10, 0.0])) for b in blocks]
+        return blocks
+
+    monkeypatch.setattr(sensing.Perception, "_oracle", misreporting_oracle)
+    rec = run_scenario(one_block("X1-Y2-Z2"), planner="rrtconnect", out_dir=tmp_path)
+    b = rec.block("b")
+    assert frames["n"] >= 2
+    assert b.retries == 1
+    assert "missed the block" in rec.extras["retry_reasons"]["b"][0]
+    assert rec.success and b.placement_error_m <= 0.005
