@@ -94,7 +94,7 @@ class MotionConfig:
     seed_near_speed: float = 0.1
     seed_approach_height: float = 0.18
     blend: bool = False
-    sampling_alternatives: int = 2
+    sampling_alternatives: int = 4
     seed_alternatives: int = 4
     corner_radius: float = 0.2
 
@@ -463,14 +463,15 @@ class MotionPlanner:
         """A straight tool line as a joint path, collision-checked."""
         from planning.cartesian import straight_line
 
-        res = straight_line(
-            self.robot,
-            self.ik,
-            q_start,
-            T_goal,
-            step=self.config.cartesian_step,
-            sigma_min_margin=self.config.sigma_min_margin,
-        )
+        res = None
+        for step in (self.config.cartesian_step, self.config.cartesian_step / 4):
+            # near a stretched elbow the joints move fast per tool step: a finer step keeps each joint
+            # step under the jump limit (a real branch flip still fails)
+            res = straight_line(
+                self.robot, self.ik, q_start, T_goal, step=step, sigma_min_margin=self.config.sigma_min_margin
+            )
+            if _ok(res):
+                break
         if not _ok(res):
             return None, f"{name}: straight line failed: {res.reason}"
         path = np.asarray(res.path, dtype=float)
