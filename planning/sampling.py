@@ -10,7 +10,8 @@
 3. ``solve(time_limit)``: RRTConnect (and the other non-optimising planners) return at the first solution;
    asymptotically optimal planners (RRT*, BIT*, AORRTC, ...) use the whole budget and return the best path;
 4. simplification, bounded by ``simplify_time``: ``"shortcut"`` (this module's numpy shortcutting: greedy
-   vertex reduction then random shortcuts, every accepted segment checked at the planning resolution) or
+   vertex reduction then random shortcuts, every accepted segment checked at ``recheck_resolution``, so the
+   shortcuts need no repair) or
    ``"ompl"`` (``SimpleSetup.simplifySolution``); ``"auto"`` is the shortcutter, measured faster with paths
    no longer than OMPL's (``docs/planning-benchmarks.md``);
 5. a dense re-check of the path at steps of ``recheck_resolution`` rad (L-inf: no joint moves more than that
@@ -60,6 +61,8 @@ class PlannerConfig:
         seed: OMPL RNG seed (global in OMPL; see the module docstring), and the seed of the shortcutter.
         recheck_resolution: dense re-check step of the returned path (rad, L-inf), at most 0.01.
         simplifier: "auto" | "shortcut" | "ompl" | "none".
+        restart: for planners that stop at their first solution, start a fresh search every ``restart``
+            seconds until ``time_limit`` (the run time of RRT-style planners is heavy-tailed); None: never.
     """
 
     planner: str = "rrtconnect"
@@ -72,6 +75,7 @@ class PlannerConfig:
     seed: int | None = None
     recheck_resolution: float = 0.01
     simplifier: str = "auto"
+    restart: float | None = None
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.time_limit) and self.time_limit > 0):
@@ -86,6 +90,8 @@ class PlannerConfig:
             raise PlanningError(f"range must be positive (rad) or None, got {self.range}")
         if self.sigma_min_margin is not None and self.sigma_min_margin < 0:
             raise PlanningError(f"sigma_min_margin must be >= 0, got {self.sigma_min_margin}")
+        if self.restart is not None and not self.restart > 0:
+            raise PlanningError(f"restart must be positive (s) or None, got {self.restart}")
         if self.simplifier not in SIMPLIFIERS:
             raise PlanningError(f"unknown simplifier '{self.simplifier}'; known: {SIMPLIFIERS}")
 
@@ -361,7 +367,13 @@ class SamplingPlanner:
         g[0:n] = [float(x) for x in q_goal]
         ss.setStartAndGoalStates(s, g, 1e-6)
         t0 = time.perf_counter()
-        status = ss.solve(float(time_limit))
+        restart = self.config.restart if not self.spec.optimal else None
+        while True:
+            left = time_limit - (time.perf_counter() - t0)
+            status = ss.solve(float(left if restart is None else min(restart, left)))
+            if restart is None or ss.haveExactSolutionPath() or time.perf_counter() - t0 >= time_limit - 1e-3:
+                break
+            ss.clear()  # drop the trees, keep start, goal and settings
         dt = time.perf_counter() - t0
         path = None
         reason = ""
@@ -420,8 +432,7 @@ class SamplingPlanner:
             if cfg.simplify and cfg.simplify_time > 0 and raw.shape[0] > 2:
                 method = "shortcut" if cfg.simplifier == "auto" else cfg.simplifier
                 if method == "shortcut":
-                    coarse_ok = segment_checker(valid, cfg.resolution)
-                    path = shortcut_path(raw, coarse_ok, self._rng, cfg.simplify_time, point_ok=valid)
+                    path = shortcut_path(raw, fine_ok, self._rng, cfg.simplify_time, point_ok=valid)
                 elif method == "ompl":
                     ss = holder[0]
                     ss.simplifySolution(float(cfg.simplify_time))

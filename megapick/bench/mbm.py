@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import time
 from pathlib import Path
 
 import numpy as np
@@ -25,12 +26,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenes", default=",".join(SCENES), help="comma-separated scenes")
     parser.add_argument("--planners", default="rrtconnect", help="comma-separated registry names")
     parser.add_argument("--time-limit", type=float, default=5.0, help="planning budget per problem (s)")
-    parser.add_argument("--resolution", type=float, default=0.05, help="planning validity resolution (rad)")
-    parser.add_argument("--range", type=float, default=None, help="planner range (rad); default OMPL's")
+    parser.add_argument("--resolution", type=float, default=0.1, help="planning validity resolution (rad)")
+    parser.add_argument("--range", type=float, default=0.5, help="planner range (rad); default %(default)s")
     parser.add_argument("--simplifier", default="auto", help="auto | shortcut | ompl | none")
     parser.add_argument("--simplify-time", type=float, default=0.3, help="simplification budget (s)")
+    parser.add_argument("--restart", type=float, default=None, help="restart first-solution planners every S seconds")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", type=Path, default=None, help="write the results here")
+    parser.add_argument(
+        "--checkers",
+        type=int,
+        default=0,
+        metavar="N",
+        help="also time the collision backends on N random states of the first problem of each scene",
+    )
 
 
 def _stats(ms: list[float]) -> tuple[float, float, float]:
@@ -67,6 +76,36 @@ def _summary(rows: list[dict]) -> dict:
     }
 
 
+def _checker_bench(robot, problems, n: int, seed: int) -> dict:
+    """Checks per second of coal (broad phase), coal (pair loop) and fcl on the same random states."""
+    rng = np.random.default_rng(seed)
+    firsts = {}
+    for p in problems:
+        firsts.setdefault(p.scene, p)
+    out: dict = {}
+    for scene, p in firsts.items():
+        qs = [robot.random_configuration(rng) for _ in range(n)]
+        answers = {}
+        for label, kw in (("coal", {}), ("coal-loop", {"broadphase": False}), ("fcl", {"backend": "fcl"})):
+            ck = CollisionChecker(robot, p.world, **kw)
+            ck.in_collision(qs[0])
+            t = time.perf_counter()
+            answers[label] = [ck.in_collision(q) for q in qs]
+            dt = time.perf_counter() - t
+            out.setdefault(label, {})[scene] = n / dt
+        out.setdefault("disagreements", {})[scene] = sum(
+            a != b or a != c for a, b, c in zip(answers["coal"], answers["coal-loop"], answers["fcl"], strict=True)
+        )
+        out.setdefault("in_collision", {})[scene] = float(np.mean(answers["coal"]))
+    labels = ["coal", "coal-loop", "fcl"]
+    print_table(
+        f"collision checks per second ({n} random states per scene)",
+        ["scene", *labels, "in collision", "disagreements"],
+        [[s, *[out[k][s] for k in labels], out["in_collision"][s], out["disagreements"][s]] for s in firsts],
+    )
+    return out
+
+
 def run(args: argparse.Namespace) -> int:
     logging.getLogger("planning").setLevel(logging.WARNING)
     try:
@@ -93,6 +132,9 @@ def run(args: argparse.Namespace) -> int:
         "problems_per_scene": args.problems,
         "time_limit": args.time_limit,
         "resolution": args.resolution,
+        "range": args.range,
+        "restart": args.restart,
+        "simplify_time": args.simplify_time,
         "planners": {},
     }
     checkers = {}
@@ -113,6 +155,7 @@ def run(args: argparse.Namespace) -> int:
                     resolution=args.resolution,
                     range=args.range,
                     simplifier=args.simplifier,
+                    restart=args.restart,
                     simplify_time=args.simplify_time,
                     seed=args.seed,
                 )
@@ -176,6 +219,8 @@ def run(args: argparse.Namespace) -> int:
             table,
         )
     out["invalid"] = invalid_reasons
+    if args.checkers > 0:
+        out["checkers"] = _checker_bench(robot, problems, args.checkers, args.seed)
     if invalid_reasons:
         console.print(
             f"{len(invalid_reasons)} invalid problems: " + "; ".join(f"{k}: {v}" for k, v in invalid_reasons.items())

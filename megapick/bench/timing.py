@@ -57,9 +57,9 @@ def run(args: argparse.Namespace) -> int:
         task = bar.add_task("plan + retime", total=len(problems))
         for p in problems:
             ck = CollisionChecker(robot, p.world)
-            plan = make_planner("rrtconnect", robot, ck, time_limit=5.0, resolution=0.05, seed=args.seed).plan(
-                p.start, p.goal
-            )
+            plan = make_planner(
+                "rrtconnect", robot, ck, time_limit=5.0, resolution=0.1, range=0.5, seed=args.seed
+            ).plan(p.start, p.goal)
             if plan.ok:
                 res = retime(plan.path, limits)
                 _, q, _, _ = res.trajectory.sample_uniform(1000.0) if res.trajectory is not None else (0, None, 0, 0)
