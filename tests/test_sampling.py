@@ -107,3 +107,14 @@ def test_misuse_raises(robot: RobotModel, wall_problem) -> None:
         PlannerConfig(time_limit=0)
     with pytest.raises(PlanningError, match="shape"):
         make_planner("rrtconnect", robot, ck).plan(np.zeros(5), Q_GOAL)
+
+
+def test_restarts_still_return_a_checked_path(robot: RobotModel, wall_problem) -> None:
+    _, ck = wall_problem
+    res = make_planner("rrtconnect", robot, ck, time_limit=5.0, restart=0.2, range=0.5, resolution=0.1).plan(
+        Q_START, Q_GOAL
+    )
+    assert res.ok, res.reason
+    assert ck.check_path(res.path, 0.01).ok
+    with pytest.raises(PlanningError, match="restart"):
+        PlannerConfig(restart=0.0)
