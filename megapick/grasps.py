@@ -215,6 +215,26 @@ def top_down_rotation(finger_angle: float) -> np.ndarray:
     return np.column_stack([x, y, z])
 
 
+PAD_HALF_WIDTH = 0.010  # m, half the pad width along the tcp x axis (the block's Y for an X grasp)
+
+
+def grasp_offset(cls: BlockClass, config: GraspConfig | None = None) -> float:
+    """Block-frame y (m) of the grasp centre: where the pads meet full-height body walls.
+
+    Plain and twin-fillet blocks are gripped at the centre. A chamfer or a long fillet lowers the top of
+    the -Y part of the body, so the pads (30 mm tall, 20 mm wide along Y) would press on a sloped edge
+    there; the grasp moves towards +Y until the pads lie on walls of full height.
+    """
+    from megapick import catalog as cat
+
+    margin = 0.002
+    if cls.shape == "chamfer":  # the slope reaches the top at y = 0
+        return PAD_HALF_WIDTH + margin
+    if cls.shape == "fillet" and cls.nx == 1:  # the long arc reaches the top at y = FILLET_LONG_END_Y
+        return float(getattr(cat, "FILLET_LONG_END_Y", 0.006)) + PAD_HALF_WIDTH + margin + 0.002
+    return 0.0
+
+
 def tcp_height(cls: BlockClass, config: GraspConfig) -> float:
     """Tcp height above the block's bottom face (m) for a top-down grasp of an upright block.
 
@@ -258,7 +278,8 @@ def grasp_candidates(
         if opening - width < config.min_clearance - 1e-9:
             continue
         for flip, tag in ((0.0, "0"), (math.pi, "pi")):
-            T_block_tcp = pose(top_down_rotation(angle + flip), [0.0, 0.0, h])
+            centre = [0.0, grasp_offset(cls, config), h] if axis == "x" else [0.0, 0.0, h]
+            T_block_tcp = pose(top_down_rotation(angle + flip), centre)
             out.append(
                 GraspCandidate(
                     name=f"{axis}{tag}",

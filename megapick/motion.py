@@ -61,7 +61,10 @@ class MotionConfig:
 
     Attributes:
         cartesian_step: tool step of the straight segments (m).
-        sigma_min_margin: smallest ``sigma_min`` accepted along straight segments.
+        sigma_min_margin: smallest ``sigma_min`` at the grasp, place and above poses and along free moves.
+        line_sigma_margin: smallest ``sigma_min`` along the straight descents and lifts: their ends keep
+            ``sigma_min_margin``; in between, near a stretched elbow at a far target, a lower value is harmless
+            since the joint path is timed in joint space.
         block_padding: the other blocks' bounding boxes are grown by this on every side in the planning world (m).
         check_resolution: joint-space resolution of path and timed-trajectory re-checks (rad).
         recheck_rate: rate at which timed trajectories are sampled for the re-check (Hz).
@@ -85,6 +88,7 @@ class MotionConfig:
 
     cartesian_step: float = 0.005
     sigma_min_margin: float = 0.02
+    line_sigma_margin: float = 0.01
     block_padding: float = 0.003
     check_resolution: float = 0.01
     recheck_rate: float = 100.0
@@ -468,7 +472,7 @@ class MotionPlanner:
             # near a stretched elbow the joints move fast per tool step: a finer step keeps each joint
             # step under the jump limit (a real branch flip still fails)
             res = straight_line(
-                self.robot, self.ik, q_start, T_goal, step=step, sigma_min_margin=self.config.sigma_min_margin
+                self.robot, self.ik, q_start, T_goal, step=step, sigma_min_margin=self.config.line_sigma_margin
             )
             if _ok(res):
                 break

@@ -14,11 +14,13 @@ from megapick.grasps import (
     FINGERTIP_BELOW_TCP,
     MAX_OPENING,
     MIN_TABLE_CLEARANCE,
+    PAD_HALF_WIDTH,
     PAD_LENGTH,
     GraspConfig,
     GraspPlanner,
     GraspStatus,
     grasp_candidates,
+    grasp_offset,
     place_poses,
     tcp_height,
     yaw_error,
@@ -51,8 +53,10 @@ def test_candidates_are_top_down_across_the_short_side(name: str) -> None:
         assert c.opening <= MAX_OPENING + 1e-12
         assert c.opening - c.width >= GraspConfig().min_clearance - 1e-12
         assert c.opening == pytest.approx(min(c.width + GraspConfig().clearance, MAX_OPENING), abs=1e-12)
-        # the tcp is above the block's centre
-        np.testing.assert_allclose(c.T_tcp[:2, 3], pos[:2], atol=1e-12)
+        # the tcp is above the grasp centre: the block centre, shifted along the block's Y for X grasps
+        dy = grasp_offset(cls) if c.name.startswith("x") else 0.0
+        block_y = np.array([-math.sin(yaw), math.cos(yaw)])
+        np.testing.assert_allclose(c.T_tcp[:2, 3], pos[:2] + dy * block_y, atol=1e-12)
     names = sorted(c.name for c in cands)
     square_plain = cls.nx == cls.ny and cls.shape == "plain"
     assert names == (["x0", "xpi", "y0", "ypi"] if square_plain else ["x0", "xpi"])
@@ -68,6 +72,19 @@ def test_tcp_height_keeps_fingertips_clear_and_pads_on_the_body(name: str) -> No
         assert tip + PAD_LENGTH <= cls.body_height - 0.001
     # the gripper body (FINGER_LENGTH above the tips) stays above the block's studs
     assert tip + FINGER_LENGTH > cls.size[2]
+
+
+def test_pads_grip_full_height_walls_of_shaped_blocks() -> None:
+    from megapick import catalog as cat
+
+    assert grasp_offset(CATALOG["X1-Y2-Z2"]) == 0.0
+    assert grasp_offset(CATALOG["X1-Y2-Z2-TWINFILLET"]) == 0.0
+    # the chamfer's slope reaches the top at y = 0, the long fillet's at FILLET_LONG_END_Y
+    assert grasp_offset(CATALOG["X1-Y2-Z2-CHAMFER"]) - PAD_HALF_WIDTH >= 0.0
+    assert grasp_offset(CATALOG["X1-Y3-Z2-FILLET"]) - PAD_HALF_WIDTH >= cat.FILLET_LONG_END_Y
+    for name in ("X1-Y2-Z2-CHAMFER", "X1-Y3-Z2-FILLET"):
+        cls = CATALOG[name]
+        assert grasp_offset(cls) + PAD_HALF_WIDTH <= cls.size[1] / 2  # the pads stay on the block
 
 
 def test_config_rejects_fingertips_too_low() -> None:
