@@ -51,7 +51,7 @@ class DatasetConfig:
     """Randomisation of :func:`generate`.
 
     Attributes:
-        min_blocks, max_blocks: blocks per frame (inclusive).
+        min_blocks, max_blocks: blocks per frame (inclusive; 0 gives empty tables).
         upright_fraction: share of blocks placed upright (the rest: the class's other stable poses).
         class_color_fraction: share of blocks in their class colour (the rest random).
         region: x range, y range (m) of footprint centres.
@@ -76,8 +76,8 @@ class DatasetConfig:
     render_scale: float = 1.0
 
     def __post_init__(self) -> None:
-        if not 1 <= self.min_blocks <= self.max_blocks:
-            raise MegapickError(f"need 1 <= min_blocks <= max_blocks, got {self.min_blocks}, {self.max_blocks}")
+        if not 0 <= self.min_blocks <= self.max_blocks:
+            raise MegapickError(f"need 0 <= min_blocks <= max_blocks, got {self.min_blocks}, {self.max_blocks}")
 
 
 @dataclass(frozen=True)
@@ -121,21 +121,47 @@ class Sample:
     segmentation: np.ndarray | None = None  # (H, W) int32 body ids (kept in memory only)
 
 
+def silhouette_pieces(cls) -> list[np.ndarray]:
+    """Two convex pieces of a block for silhouette fitting (block frame): the hull of the body
+    (chamfers and fillets included) and the hull of the studs."""
+    from scipy.spatial import ConvexHull
+
+    body, studs = [], []
+    for piece in cls.collision_pieces:
+        if piece.kind == "cylinder":  # a 12-gon prism is enough for a silhouette (0.5 mm)
+            r, length = piece.size
+            a = np.linspace(0.0, 2 * np.pi, 12, endpoint=False)
+            ring = np.stack([r * np.cos(a), r * np.sin(a)], axis=1)
+            local = np.vstack([np.column_stack([ring, np.full(12, z)]) for z in (-length / 2, length / 2)])
+            pts = local @ piece.pose[:3, :3].T + piece.pose[:3, 3]
+        else:
+            pts = piece.points()
+        (studs if pts[:, 2].min() >= cls.body_height - 1e-4 else body).append(pts)
+    out = []
+    for group in (body, studs):
+        if group:
+            pts = np.vstack(group)
+            out.append(pts[ConvexHull(pts).vertices])
+    return out
+
+
 def class_shapes_record() -> dict[str, list[dict[str, Any]]]:
     """The catalog's resting shapes as plain data (for ``perception.pose.RestShape``)."""
     from perception.pose import rest_shape_from_rotation
 
     out = {}
     for name, cls in CATALOG.items():
+        pieces = silhouette_pieces(cls)
         shapes = []
         for pose in cls.resting_poses:
-            s = rest_shape_from_rotation(pose.name, cls.size, pose.rotation)
+            s = rest_shape_from_rotation(pose.name, cls.size, pose.rotation, pieces)
             shapes.append(
                 {
                     "name": s.name,
-                    "footprint": list(s.footprint),
-                    "height": s.height,
-                    "origin_offset": list(s.origin_offset),
+                    "footprint": [round(v, 6) for v in s.footprint],
+                    "height": round(s.height, 6),
+                    "origin_offset": [round(v, 6) for v in s.origin_offset],
+                    "pieces": [np.round(pc, 5).tolist() for pc in s.pieces],
                 }
             )
         out[name] = shapes

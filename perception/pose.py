@@ -55,7 +55,7 @@ def face_group(resting: str) -> str:
     raise PerceptionError(f"unknown resting pose {resting!r}; known: {', '.join(RESTING_NAMES)}")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class RestShape:
     """The box a block occupies in one resting pose, before yaw about the world z.
 
@@ -64,12 +64,23 @@ class RestShape:
         footprint: (fx, fy) extents along the world x and y before yaw (m).
         height: top of the box above the supporting surface (m).
         origin_offset: (3,) block-frame origin minus the box's ground-centre, before yaw (m).
+        pieces: convex pieces of the block's silhouette model, each (k, 3) vertices relative to the
+            box's ground-centre before yaw (m); empty: the box itself.
     """
 
     name: str
     footprint: tuple[float, float]
     height: float
     origin_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    pieces: tuple[np.ndarray, ...] = ()
+
+    def model_pieces(self) -> tuple[np.ndarray, ...]:
+        """The silhouette model's convex pieces ((k, 3) each; the box when none were given)."""
+        if self.pieces:
+            return self.pieces
+        fx, fy = self.footprint
+        box = np.array([[sx * fx / 2, sy * fy / 2, z] for sx in (-1, 1) for sy in (-1, 1) for z in (0.0, self.height)])
+        return (box,)
 
     @property
     def group(self) -> str:
@@ -106,9 +117,14 @@ def default_rest_rotation(name: str) -> np.ndarray:
     return table[name]
 
 
-def rest_shape_from_rotation(name: str, dims: Sequence[float], rotation: np.ndarray) -> RestShape:
+def rest_shape_from_rotation(
+    name: str, dims: Sequence[float], rotation: np.ndarray, pieces: Sequence[np.ndarray] = ()
+) -> RestShape:
     """The resting box of a block of bounding box ``dims`` (x, y, z) (m; origin at the centre of the
-    bottom face) turned by ``rotation`` (3, 3) surface <- block and set down on the surface."""
+    bottom face) turned by ``rotation`` (3, 3) surface <- block and set down on the surface.
+
+    ``pieces``: optional convex pieces of the block's shape, (k, 3) vertices in the block frame each;
+    they are turned and moved into the shape's frame (relative to the ground-centre)."""
     X, Y, Z = (float(d) for d in dims)
     R = np.asarray(rotation, dtype=float)
     corners = np.array([[sx * X / 2, sy * Y / 2, z] for sx in (-1, 1) for sy in (-1, 1) for z in (0.0, Z)])
@@ -120,6 +136,7 @@ def rest_shape_from_rotation(name: str, dims: Sequence[float], rotation: np.ndar
         footprint=(float(hi[0] - lo[0]), float(hi[1] - lo[1])),
         height=float(hi[2] - lo[2]),
         origin_offset=tuple(float(v) for v in (-ground_centre)),
+        pieces=tuple(np.asarray(pc, dtype=float) @ R.T - ground_centre for pc in pieces),
     )
 
 
@@ -162,7 +179,7 @@ class PoseConfig:
         height_sigma: tolerance of the height in the hypothesis score (m).
         weight_detector: weight of the detector's log-probabilities against the dimension score.
         refine: run the silhouette fit.
-        refine_iters: Nelder-Mead iterations of the silhouette fit.
+        refine_iters: rounds of the silhouette pattern search.
         refine_pixels: about this many pixels (a regular sub-grid of the box) enter the fit.
         merge_fraction: centres closer than this fraction of the smaller footprint side are one block.
     """
@@ -177,8 +194,8 @@ class PoseConfig:
     height_sigma: float = 0.007
     weight_detector: float = 1.0
     refine: bool = True
-    refine_iters: int = 60
-    refine_pixels: int = 600
+    refine_iters: int = 40
+    refine_pixels: int = 350
     merge_fraction: float = 0.5
 
 
@@ -244,15 +261,101 @@ def footprint_period(footprint: Sequence[float], tol: float = 0.004) -> float:
     return math.pi / 2 if abs(footprint[0] - footprint[1]) < tol else math.pi
 
 
-def _box_corners(center_xy: np.ndarray, yaw: float, fp: Sequence[float], z0: float, z1: float) -> np.ndarray:
-    c, s = math.cos(yaw), math.sin(yaw)
-    hx, hy = fp[0] / 2, fp[1] / 2
-    local = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]])
-    xy = local @ np.array([[c, s], [-s, c]]) + center_xy
-    return np.concatenate(
-        [np.c_[xy, np.full(4, z0)], np.c_[xy, np.full(4, z1)]],
-        axis=0,
-    )
+def _asymmetric(pieces: Sequence[np.ndarray], tol: float = 0.002) -> bool:
+    """True when the model is not symmetric under a half turn about the vertical (a piece off-centre)."""
+    return any(float(np.linalg.norm(np.asarray(v)[:, :2].mean(axis=0))) > tol for v in pieces)
+
+
+def _hull_edges(uv: np.ndarray, kmax: int) -> tuple[np.ndarray, np.ndarray]:
+    """Inward unit normals (n, kmax, 2) and offsets (n, kmax) of the convex hulls of n point sets
+    uv (n, k, 2) (edges repeated cyclically to fill ``kmax``): p is inside hull i when
+    ``nrm[i] . p - off[i] >= 0`` for all its edges."""
+    n = len(uv)
+    idx = np.empty((n, kmax), np.int64)
+    nxt = np.empty((n, kmax), np.int64)
+    f32 = uv.astype(np.float32)
+    ar = np.arange(kmax)
+    for i in range(n):
+        h = cv2.convexHull(f32[i], returnPoints=False).reshape(-1)
+        m = len(h)
+        idx[i] = h[ar % m]
+        nxt[i] = h[(ar + 1) % m]
+    hull = np.take_along_axis(uv, idx[..., None], axis=1)  # (n, kmax, 2)
+    e = np.take_along_axis(uv, nxt[..., None], axis=1) - hull
+    nrm = np.stack([-e[..., 1], e[..., 0]], axis=-1)
+    nrm /= np.linalg.norm(nrm, axis=-1, keepdims=True) + 1e-12
+    centre = hull.mean(axis=1, keepdims=True)
+    nrm *= np.sign(np.sum((centre - hull) * nrm, axis=-1))[..., None]
+    return nrm, np.sum(hull * nrm, axis=-1)
+
+
+def _soft_iou_cost(
+    P: np.ndarray, pieces: Sequence[np.ndarray], pix: np.ndarray, obs: np.ndarray, cam: tuple, ramp: float = 1.0
+) -> np.ndarray:
+    """Negative soft IoU (n,) of the model at poses P (n, 3) = (x, y, yaw) with the observed mask.
+
+    Args:
+        P: (n, 3) candidate poses.
+        pieces: convex pieces (k, 3), world heights, centred at the origin before the pose.
+        pix: (N, 2) pixel coordinates taken into account; obs: (N,) observed mask (0/1) there.
+        cam: (R world<-cam, t, fx, fy, cx, cy).
+        ramp: width (px) of the linear edge ramp (the spacing of the sampled pixels keeps it smooth).
+    """
+    R, t, fx, fy, cx, cy = cam
+    c, s = np.cos(P[:, 2])[:, None], np.sin(P[:, 2])[:, None]
+    cov = np.zeros((len(P), len(pix)))
+    for v in pieces:
+        w = np.empty((len(P), len(v), 3))
+        w[..., 0] = c * v[None, :, 0] - s * v[None, :, 1] + P[:, 0:1]
+        w[..., 1] = s * v[None, :, 0] + c * v[None, :, 1] + P[:, 1:2]
+        w[..., 2] = v[None, :, 2]
+        pc = (w - t) @ R
+        uv = np.stack([fx * pc[..., 0] / pc[..., 2] + cx, fy * pc[..., 1] / pc[..., 2] + cy], axis=-1)
+        nrm, off = _hull_edges(uv, len(v))  # (n, kmax, 2), (n, kmax)
+        sd = (pix[None] @ nrm.transpose(0, 2, 1) - off[:, None, :]).min(axis=2)
+        cov = np.maximum(cov, np.clip(sd / ramp + 0.5, 0.0, 1.0))
+    inter = np.minimum(cov, obs[None]).sum(axis=1)
+    union = cov.sum(axis=1) + obs.sum() - inter
+    return -inter / np.maximum(union, 1e-6)
+
+
+_PATTERN = np.array(
+    [[0, 0, 0], [1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1], [1, 1, 0], [-1, -1, 0]],
+    dtype=float,
+)
+
+
+def _pattern_search(
+    P0: np.ndarray,
+    pieces: Sequence[np.ndarray],
+    pix: np.ndarray,
+    obs: np.ndarray,
+    cam: tuple,
+    max_rounds: int,
+    step0: tuple[float, float, float] = (0.004, 0.004, math.radians(6.0)),
+    ramp: float = 1.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Batched pattern search from each start in P0 (m, 3); returns the final poses (m, 3) and costs (m,)."""
+    P = P0.astype(float).copy()
+    step = np.tile(np.asarray(step0, dtype=float), (len(P), 1))
+    cost = _soft_iou_cost(P, pieces, pix, obs, cam, ramp)
+    active = np.ones(len(P), bool)
+    rounds = 0
+    while active.any() and rounds < max_rounds:
+        rounds += 1
+        ids = np.nonzero(active)[0]
+        cand = (P[ids, None, :] + _PATTERN[None] * step[ids, None, :]).reshape(-1, 3)
+        cc = _soft_iou_cost(cand, pieces, pix, obs, cam, ramp).reshape(len(ids), len(_PATTERN))
+        j = np.argmin(cc, axis=1)
+        for row, i in enumerate(ids):
+            if cc[row, j[row]] < cost[i] - 1e-9:
+                P[i] = cand[row * len(_PATTERN) + j[row]]
+                cost[i] = cc[row, j[row]]
+            else:
+                step[i] /= 2
+                if step[i, 0] < 2.5e-4:
+                    active[i] = False
+    return P, cost
 
 
 class PoseEstimator:
@@ -412,16 +515,23 @@ class PoseEstimator:
         top = float(np.percentile(h, cfg.height_percentile))
         centre0, axes, extents = self._footprint(pts, camera)
         shape_name, cls, shape = self._choose(det, names, top, extents)
-        long_axis = axes[:, 0]
-        yaw0 = math.atan2(long_axis[1], long_axis[0])
-        # the hypothesis' footprint x axis is along its longer side or not
-        if shape.footprint[0] < shape.footprint[1]:
-            yaw0 -= math.pi / 2
-        xy, yaw, iou = centre0, yaw0, 0.0
+        long_yaw = math.atan2(axes[1, 0], axes[0, 0])
+        xy = centre0
+        yaw = long_yaw - (math.pi / 2 if shape.footprint[0] < shape.footprint[1] else 0.0)
+        iou = 0.0
         if cfg.refine:
             dontcare = (~mine | occluder) & ~m
-            xy, yaw, iou = self._refine(m, dontcare, (u0, v0), centre0, yaw0, shape, camera, table_z)
-        period = footprint_period(shape.footprint)
+            # the poses of this class and face group with the same footprint look alike from the
+            # footprint alone (e.g. a chamfer lying on its +x or -x side): let the silhouette decide
+            fp = sorted(shape.footprint)
+            siblings = [
+                q
+                for q in self.class_shapes[cls]
+                if q.group == shape.group and np.allclose(sorted(q.footprint), fp, atol=2e-3)
+            ]
+            shape, xy, yaw, iou = self._refine(m, dontcare, (u0, v0), centre0, long_yaw, siblings, camera, table_z)
+            shape_name = shape.name
+        period = 2 * math.pi if _asymmetric(list(shape.model_pieces())) else footprint_period(shape.footprint)
         yaw = wrap_angle(yaw % period)
         c, s = math.cos(yaw), math.sin(yaw)
         off = np.asarray(shape.origin_offset)
@@ -508,77 +618,64 @@ class PoseEstimator:
         dontcare: np.ndarray,
         offset: tuple[int, int],
         xy0: np.ndarray,
-        yaw0: float,
-        shape: RestShape,
+        long_yaw: float,
+        shapes: Sequence[RestShape],
         camera,
         table_z: float,
-    ) -> tuple[np.ndarray, float, float]:
-        """Fit (x, y, yaw) of the resting box to the observed mask (soft IoU, Nelder-Mead)."""
-        obs = mask.astype(np.float64)
+    ) -> tuple[RestShape, np.ndarray, float, float]:
+        """Fit (x, y, yaw) of the candidate shapes to the observed mask.
+
+        Objective: soft IoU of the projected model (union of convex pieces, linear edge ramp as wide
+        as the pixel sampling) with the observed above-table mask, on a regular sub-grid of about
+        ``refine_pixels`` pixels. Search: a batched pattern search (the +-step neighbours of every
+        start along x, y, yaw and a diagonal evaluated at once; the step halves when no neighbour is
+        better). Every candidate starts from the measured long-axis direction and the turns its
+        symmetry cannot tell apart.
+
+        Returns:
+            (best shape, xy (2,), yaw, IoU).
+        """
         care = ~dontcare
-        hgt, wid = mask.shape
         stride = max(1, int(math.ceil(math.sqrt(care.sum() / self.config.refine_pixels))))
         sub = np.zeros_like(care)
         sub[::stride, ::stride] = True
         vv, uu = np.nonzero(care & sub)
         pix = np.stack([uu + offset[0], vv + offset[1]], axis=1).astype(np.float64)
-        obs_c = obs[vv, uu]
-        n_obs = float(obs_c.sum())
-        z0 = table_z + self.config.table_margin
-        z1 = table_z + shape.height
-
-        Rt = np.asarray(camera.T_world_cam, dtype=float)[:3, :3]
-        tc = np.asarray(camera.T_world_cam, dtype=float)[:3, 3]
-        fx, fy, cx, cy = camera.fx, camera.fy, camera.cx, camera.cy
-
-        def coverage(p: np.ndarray) -> np.ndarray:
-            """Fraction of each cared-for pixel covered by the projected box (1 px linear edge ramp)."""
-            pc = (_box_corners(p[:2], p[2], shape.footprint, z0, z1) - tc) @ Rt
-            uv = np.stack([fx * pc[:, 0] / pc[:, 2] + cx, fy * pc[:, 1] / pc[:, 2] + cy], axis=1)
-            hull = cv2.convexHull(uv.astype(np.float32)).reshape(-1, 2).astype(np.float64)
-            e = np.roll(hull, -1, axis=0) - hull
-            nrm = np.stack([-e[:, 1], e[:, 0]], axis=1)
-            nrm /= np.linalg.norm(nrm, axis=1, keepdims=True) + 1e-12
-            centre = hull.mean(axis=0)
-            sign = np.sign(np.sum((centre - hull) * nrm, axis=1))
-            nrm *= sign[:, None]
-            sd = np.min(pix @ nrm.T - np.sum(hull * nrm, axis=1)[None, :], axis=1)
-            return np.clip(sd + 0.5, 0.0, 1.0)
-
-        def cost(p: np.ndarray) -> float:
-            cov = coverage(p)
-            inter = float(np.minimum(cov, obs_c).sum())
-            union = float(cov.sum()) + n_obs - inter
-            return -inter / max(union, 1e-6)
-
-        from scipy.optimize import minimize
-
-        best_p, best_c = None, np.inf
-        period = footprint_period(shape.footprint)
-        fl, fs = max(shape.footprint), min(shape.footprint)
-        if period < math.pi:
-            starts = [yaw0, yaw0 + math.pi / 4]
-        elif fl / fs < 1.4:
-            starts = [yaw0, yaw0 + math.pi / 2]
-        else:
-            starts = [yaw0]
-        for y0 in starts:
-            p0 = np.array([xy0[0], xy0[1], y0])
-            simplex = np.array([p0, p0 + [0.004, 0, 0], p0 + [0, 0.004, 0], p0 + [0, 0, 0.08]])
-            r = minimize(
-                cost,
-                p0,
-                method="Nelder-Mead",
-                options={
-                    "initial_simplex": simplex,
-                    "maxiter": self.config.refine_iters,
-                    "xatol": 2e-4,
-                    "fatol": 1e-4,
-                },
-            )
-            if r.fun < best_c:
-                best_p, best_c = r.x, float(r.fun)
-        return best_p[:2].copy(), float(best_p[2]), -best_c
+        obs = mask[vv, uu].astype(np.float64)
+        margin = self.config.table_margin
+        cam = (
+            np.asarray(camera.T_world_cam, dtype=float)[:3, :3],
+            np.asarray(camera.T_world_cam, dtype=float)[:3, 3],
+            float(camera.fx),
+            float(camera.fy),
+            float(camera.cx),
+            float(camera.cy),
+        )
+        best = None
+        for shape in shapes:
+            pieces = []
+            for pc in shape.model_pieces():
+                v = np.asarray(pc, dtype=float).copy()
+                v[:, 2] = np.maximum(v[:, 2], margin) + table_z  # the lowest `margin` is not in the mask
+                if v[:, 2].max() > table_z + margin + 1e-4:
+                    pieces.append(v)
+            yaw0 = long_yaw - (math.pi / 2 if shape.footprint[0] < shape.footprint[1] else 0.0)
+            fl, fs = max(shape.footprint), min(shape.footprint)
+            if footprint_period(shape.footprint) < math.pi:
+                starts = [yaw0, yaw0 + math.pi / 4]
+            elif fl / fs < 1.4:
+                starts = [yaw0, yaw0 + math.pi / 2]
+            else:
+                starts = [yaw0]
+            if _asymmetric(pieces):
+                starts += [a + math.pi for a in starts]
+            P = np.array([[xy0[0], xy0[1], a] for a in starts])
+            params, costs = _pattern_search(P, pieces, pix, obs, cam, self.config.refine_iters, ramp=float(stride))
+            k = int(np.argmin(costs))
+            if best is None or costs[k] < best[3]:
+                best = (shape, params[k, :2].copy(), float(params[k, 2]), float(costs[k]))
+        shape, xy, yaw, cost = best
+        return shape, xy, yaw, -cost
 
     def _merge(self, results: list[PoseResult]) -> list[PoseResult]:
         ok = sorted((r for r in results if r.ok), key=lambda r: -r.score)

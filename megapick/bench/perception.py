@@ -1,0 +1,250 @@
+"""``megapick bench perception``: the whole perception step on freshly generated held-out frames.
+
+Frames come from :mod:`megapick.dataset` with a seed never used for training (default 9001), so
+they are new scenes. For every frame ``BlockPerception.perceive`` runs on the RGB-D image; its
+estimates are matched to the ground truth by box IoU >= 0.5.
+
+Reported: mAP@0.5 (heavily occluded instances neither count as misses nor as false positives),
+per-class precision/recall and a confusion matrix (image), class accuracy of matched blocks (upright
+and any pose), position error (footprint centre on the table, horizontal), yaw error (modulo the
+footprint's symmetry: pi, or pi/2 for a square), resting-face accuracy (upright / upside down /
+on an x side / on a y end; the sign of a side is not distinguished), and the wall time of
+``perceive`` per frame (detection + pose for all blocks; rendering not counted).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+HELP = "perception on fresh held-out frames: mAP@0.5, class accuracy, pose errors, latency"
+HELD_OUT_SEED = 9001
+TRAIN_SEEDS = (1,)  # seeds the shipped weights were trained on (see perception/weights/detector.json)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--frames", type=int, default=40, help="frames to generate and evaluate (default 40)")
+    parser.add_argument("--seed", type=int, default=HELD_OUT_SEED, help=f"dataset seed (default {HELD_OUT_SEED})")
+    parser.add_argument("--json", type=Path, default=None, help="write the figures as JSON here")
+    parser.add_argument("--weights", type=Path, default=None, help="detector weights (default: the shipped ones)")
+    parser.add_argument("--out", type=Path, default=Path("runs/bench-perception"), help="folder of the confusion image")
+
+
+SQUARE_CLASSES = ("X1-Y1-Z2", "X2-Y2-Z2")  # on an x side or a y end they look the same
+
+
+def face_key(resting: str, cls: str = "") -> str:
+    """Resting pose up to the sign of a side: upright, upside_down, side_x, side_y (``side`` for the
+    classes whose x and y sides are alike)."""
+    if not resting.startswith("side"):
+        return resting
+    return "side" if cls in SQUARE_CLASSES else resting[:6]
+
+
+def _period(footprint: Sequence[float]) -> float:
+    return math.pi / 2 if abs(footprint[0] - footprint[1]) < 0.004 else math.pi
+
+
+def _yaw_err(a: float, b: float, period: float) -> float:
+    d = (a - b) % period
+    return min(d, period - d)
+
+
+def footprint_yaw_error(yaw_est: float, fp_est: Sequence[float], yaw_true: float, fp_true: Sequence[float]) -> float:
+    """Angle (rad) between the long sides of two footprints, modulo the true footprint's symmetry."""
+    a = yaw_est + (math.pi / 2 if fp_est[0] < fp_est[1] else 0.0)
+    b = yaw_true + (math.pi / 2 if fp_true[0] < fp_true[1] else 0.0)
+    return _yaw_err(a, b, _period(fp_true))
+
+
+def evaluate_files(detector: Any, files: Sequence[Path]) -> dict[str, Any]:
+    """Detector-only validation on saved frames: mAP@0.5, recall, precision, class accuracy."""
+    from megapick.dataset import label_edges, load_sample
+    from perception.detector import MatchStats, height_map
+
+    classes = detector.config.classes
+    stats = MatchStats(classes)
+    up_ok = up_n = any_ok = any_n = 0
+    for fi, f in enumerate(files):
+        s = load_sample(f)
+        gts = [b for b in s.blocks if b.box is not None and b.cls in classes]
+        h = height_map(s.depth, s.camera, s.table_z) if detector.config.use_depth else None
+        dets = detector.detect(s.rgb, h)
+        stats.add(
+            fi,
+            np.array([label_edges(b.box) for b in gts]).reshape(-1, 4),
+            [classes.index(b.cls) for b in gts],
+            [not b.heavily_occluded for b in gts],
+            np.array([d.box for d in dets]).reshape(-1, 4),
+            [classes.index(d.cls) for d in dets],
+            [d.score for d in dets],
+        )
+        for _, gi, di in (m for m in stats.matches if m[0] == fi):
+            g = gts[gi]
+            if g.heavily_occluded:
+                continue
+            ok = dets[di].cls == g.cls
+            any_ok += ok
+            any_n += 1
+            if g.resting == "upright":
+                up_ok += ok
+                up_n += 1
+    conf = stats.confusion
+    n_gt = int(conf.sum())
+    return {
+        "frames": len(files),
+        "map50": round(stats.map50(), 4),
+        "recall": round(float(conf[:, :-1].sum() / max(n_gt, 1)), 4),
+        "class_accuracy_upright": round(up_ok / max(up_n, 1), 4),
+        "class_accuracy_any": round(any_ok / max(any_n, 1), 4),
+        "ap": {k: round(v, 4) for k, v in stats.average_precision().items()},
+    }
+
+
+def benchmark(frames: int, seed: int, weights: Path | None = None, out_dir: Path | None = None) -> dict[str, Any]:
+    """Run the whole perception step on ``frames`` fresh frames of dataset ``seed``."""
+    from megapick.catalog import CATALOG
+    from megapick.console import progress
+    from megapick.dataset import iter_samples, label_edges
+    from perception.blocks import BlockPerception
+    from perception.detector import MatchStats
+
+    dims = {n: tuple(c.size) for n, c in CATALOG.items()}
+    bp = BlockPerception(dims, weights)
+    classes = bp.detector.config.classes
+    shapes = {n: {s.name: s for s in v} for n, v in bp.pose.class_shapes.items()}
+    stats = MatchStats(classes)
+    lat, pos_err, yaw_err, face_ok = [], [], [], []
+    up_ok = up_n = any_ok = any_n = 0
+    with progress() as bar:
+        task = bar.add_task(f"perception (seed {seed})", total=frames)
+        for fi, s in enumerate(iter_samples(seed, frames)):
+            gts = [b for b in s.blocks if b.box is not None]
+            t0 = time.perf_counter()
+            est = bp.perceive(s.rgb, s.depth, s.camera, s.table_z)
+            lat.append(time.perf_counter() - t0)
+            stats.add(
+                fi,
+                np.array([label_edges(b.box) for b in gts]).reshape(-1, 4),
+                [classes.index(b.cls) for b in gts],
+                [not b.heavily_occluded for b in gts],
+                np.array([e.box for e in est]).reshape(-1, 4),
+                [classes.index(e.cls) for e in est],
+                [e.score for e in est],
+            )
+            for _, gi, di in (m for m in stats.matches if m[0] == fi):
+                g, e = gts[gi], est[di]
+                if g.heavily_occluded:
+                    continue
+                ok = e.cls == g.cls
+                any_ok += ok
+                any_n += 1
+                if g.resting == "upright":
+                    up_ok += ok
+                    up_n += 1
+                same_face = face_key(e.resting, g.cls) == face_key(g.resting, g.cls)
+                face_ok.append(same_face)
+                pos_err.append(float(np.linalg.norm(np.asarray(e.center[:2]) - np.asarray(g.center[:2]))))
+                if ok and same_face:
+                    fp_true = shapes[g.cls][g.resting].footprint
+                    fp_est = shapes[e.cls][e.resting].footprint
+                    yaw_err.append(math.degrees(footprint_yaw_error(e.yaw, fp_est, g.yaw, fp_true)))
+            bar.advance(task)
+    conf = stats.confusion
+    pr = stats.precision_recall()
+    result = {
+        "frames": frames,
+        "seed": seed,
+        "map50": round(stats.map50(), 4),
+        "class_accuracy_upright": round(up_ok / max(up_n, 1), 4),
+        "class_accuracy_any": round(any_ok / max(any_n, 1), 4),
+        "position_error_median_m": round(float(np.median(pos_err)), 5) if pos_err else None,
+        "position_error_p95_m": round(float(np.percentile(pos_err, 95)), 5) if pos_err else None,
+        "yaw_error_median_deg": round(float(np.median(yaw_err)), 3) if yaw_err else None,
+        "face_accuracy": round(float(np.mean(face_ok)), 4) if face_ok else None,
+        "latency_median_ms": round(1000 * float(np.median(lat)), 2),
+        "latency_p95_ms": round(1000 * float(np.percentile(lat, 95)), 2),
+        "latency_max_ms": round(1000 * float(np.max(lat)), 2),
+        "position_error_max_m": round(float(np.max(pos_err)), 5) if pos_err else None,
+        "yaw_error_p95_deg": round(float(np.percentile(yaw_err, 95)), 3) if yaw_err else None,
+        "recall": round(float(conf[:, :-1].sum() / max(int(conf.sum()), 1)), 4),
+        "instances": int(conf.sum()),
+        "per_class": {k: {"precision": round(p, 4), "recall": round(r, 4)} for k, (p, r) in pr.items()},
+        "ap": {k: round(v, 4) for k, v in stats.average_precision().items()},
+    }
+    if out_dir is not None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        result["confusion_image"] = str(_confusion_image(conf, classes, out_dir / "confusion.png"))
+    result["confusion"] = conf.tolist()
+    return result
+
+
+def _confusion_image(conf: np.ndarray, classes: Sequence[str], path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 7))
+    ax.imshow(conf, cmap="Blues")
+    ax.set_xticks(range(len(classes) + 1), [*classes, "missed"], rotation=70, fontsize=7)
+    ax.set_yticks(range(len(classes)), classes, fontsize=7)
+    ax.set_xlabel("detected class")
+    ax.set_ylabel("true class")
+    for i in range(conf.shape[0]):
+        for j in range(conf.shape[1]):
+            if conf[i, j]:
+                ax.text(j, i, str(conf[i, j]), ha="center", va="center", fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def run(args: argparse.Namespace) -> int:
+    from megapick.console import console, print_table
+    from megapick.errors import MegapickError
+
+    if args.frames < 1:
+        raise MegapickError(f"--frames must be at least 1, got {args.frames}")
+    if args.seed in TRAIN_SEEDS:
+        console.print(f"[yellow]warning:[/] seed {args.seed} was used for training; the figures are not held-out")
+    r = benchmark(args.frames, args.seed, args.weights, args.out)
+    print_table(
+        f"perception: {args.frames} frames, seed {args.seed}, {r['instances']} instances",
+        ["metric", "value", "target"],
+        [
+            ("mAP@0.5", r["map50"], ">= 0.95"),
+            ("recall", r["recall"], ""),
+            ("class accuracy, upright", r["class_accuracy_upright"], ">= 0.98"),
+            ("class accuracy, any pose", r["class_accuracy_any"], ">= 0.95"),
+            ("position error median (m)", r["position_error_median_m"], "<= 0.003"),
+            ("position error p95 (m)", r["position_error_p95_m"], "<= 0.008"),
+            ("position error max (m)", r["position_error_max_m"], ""),
+            ("yaw error median (deg)", r["yaw_error_median_deg"], "<= 2"),
+            ("yaw error p95 (deg)", r["yaw_error_p95_deg"], ""),
+            ("resting face accuracy", r["face_accuracy"], ">= 0.98"),
+            ("latency median (ms)", r["latency_median_ms"], "<= 100"),
+            ("latency p95 (ms)", r["latency_p95_ms"], ""),
+            ("latency max (ms)", r["latency_max_ms"], ""),
+        ],
+    )
+    print_table(
+        "per class",
+        ["class", "AP@0.5", "precision", "recall"],
+        [(k, r["ap"].get(k, float("nan")), v["precision"], v["recall"]) for k, v in r["per_class"].items()],
+    )
+    if "confusion_image" in r:
+        console.print(f"confusion matrix: {r['confusion_image']}")
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(r, indent=1))
+        console.print(f"wrote {args.json}")
+    return 0

@@ -1,0 +1,112 @@
+"""``megapick train-detector``: train the block detector on a generated dataset (CPU)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+HELP = "train the block detector on frames from `megapick dataset` (CPU; writes weights + a JSON recipe record)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--data", type=Path, required=True, help="dataset folder (from `megapick dataset`)")
+    parser.add_argument("--out", type=Path, default=Path("perception/weights/detector.pt"), help="weights file")
+    parser.add_argument("--epochs", type=int, default=10)
+    parser.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
+    parser.add_argument("--frames", type=int, default=0, help="use only the first N frames (0: all)")
+    parser.add_argument("--val", type=int, default=40, help="frames held out at the end for validation")
+    parser.add_argument("--scale", type=float, default=0.5, help="input scale of the sensor crop (1.0 full, 0.5 half)")
+    parser.add_argument("--rgb-only", action="store_true", help="no height channel")
+    parser.add_argument("--width", type=int, default=16, help="channels of the first stage")
+    parser.add_argument("--crop", type=int, default=128, help="training crop side (network-input pixels)")
+    parser.add_argument("--batch", type=int, default=16)
+    parser.add_argument("--lr", type=float, default=3e-3)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--time-limit", type=float, default=0.0, help="stop training after this many seconds")
+    parser.add_argument(
+        "--snapshots", type=str, default="", help="comma-separated seconds at which to evaluate a copy (budget curve)"
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    from megapick.catalog import CLASS_NAMES
+    from megapick.console import console, print_table, progress
+    from megapick.dataset import class_shapes_record, dataset_files, load_sample, train_frame
+    from perception.detector import DetectorConfig, TrainConfig, train
+
+    files = dataset_files(args.data)
+    if args.frames:
+        files = files[: args.frames + args.val]
+    if len(files) <= args.val:
+        from megapick.errors import MegapickError
+
+        raise MegapickError(f"{len(files)} frames in {args.data}: need more than --val {args.val}")
+    train_files, val_files = files[: len(files) - args.val], files[len(files) - args.val :]
+    config = DetectorConfig(
+        classes=tuple(CLASS_NAMES), use_depth=not args.rgb_only, input_scale=args.scale, width=args.width
+    )
+    recipe = TrainConfig(
+        epochs=args.epochs,
+        batch=args.batch,
+        crop=args.crop,
+        lr=args.lr,
+        threads=args.threads,
+        seed=args.seed,
+        time_limit=args.time_limit,
+        snapshots=tuple(float(x) for x in args.snapshots.split(",") if x.strip()),
+    )
+    index = (
+        json.loads((Path(args.data) / "index.json").read_text()) if (Path(args.data) / "index.json").is_file() else {}
+    )
+    with progress() as bar:
+        t = bar.add_task("loading frames", total=len(train_files))
+        frames = []
+        for f in train_files:
+            frames.append(train_frame(load_sample(f), config))
+            bar.advance(t)
+        t = bar.add_task("training", total=None)
+        result = train(frames, config, recipe, on_step=lambda s, n, parts: bar.update(t, completed=s, total=n))
+    del frames
+    from megapick.bench.perception import evaluate_files
+
+    metrics = evaluate_files(result.detector, val_files)
+    budget = []
+    for secs, steps, det in result.snapshots:
+        m = evaluate_files(det, val_files)
+        budget.append({"seconds": round(secs, 1), "steps": steps} | {k: v for k, v in m.items() if k != "ap"})
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    result.detector.save(args.out)
+    record = {
+        "weights": args.out.name,
+        "created": time.strftime("%Y-%m-%d %H:%M:%S"),
+        "data": {
+            "folder": str(args.data),
+            "seed": index.get("seed"),
+            "config": index.get("config"),
+            "train_frames": len(train_files),
+            "val_frames": len(val_files),
+        },
+        "detector": asdict(config) | {"classes": list(config.classes)},
+        "recipe": asdict(recipe),
+        "command": "megapick train-detector "
+        + " ".join(
+            f"--{k.replace('_', '-')} {v}" for k, v in vars(args).items() if k not in ("_run", "debug", "command")
+        ),
+        "training": {"steps": result.steps, "seconds": round(result.seconds, 1), "history": result.history[-5:]},
+        "validation": metrics,
+        "budget_curve": budget,
+        "class_shapes": class_shapes_record(),
+    }
+    args.out.with_suffix(".json").write_text(json.dumps(record, indent=1))
+    print_table(
+        f"validation ({len(val_files)} frames)",
+        ["metric", "value"],
+        [(k, v) for k, v in metrics.items() if not isinstance(v, dict)],
+    )
+    console.print(
+        f"weights: {args.out} ({args.out.stat().st_size / 1e6:.2f} MB), record: {args.out.with_suffix('.json')}"
+    )
+    return 0

@@ -1,0 +1,171 @@
+"""The one entry point of RGB-D block perception: ``BlockPerception.perceive(rgb, depth, camera, table_z)``.
+
+It runs the detector (:mod:`perception.detector`) on the frame and turns every detection into a
+block pose with :mod:`perception.pose` (class confirmed by the measured dimensions, position, yaw,
+resting face; duplicates merged, touching blocks separated).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from perception.errors import PerceptionError
+from perception.pose import PoseConfig, PoseEstimator, RestShape, default_rest_shapes
+
+log = logging.getLogger(__name__)
+
+WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
+DEFAULT_WEIGHTS = WEIGHTS_DIR / "detector.pt"
+
+
+@dataclass(frozen=True)
+class BlockEstimate:
+    """One block seen by perception.
+
+    Attributes:
+        cls: class name.
+        score: detection score in [0, 1].
+        position: (3,) block-frame origin (centre of the block's bottom face), world (m).
+        yaw: rad, world <- block = Rz(yaw) @ resting rotation; modulo the footprint's symmetry.
+        resting: resting pose name (``"upright"``, ``"upside_down"``, ``"side_x_pos"``, ...).
+        box: (u0, v0, u1, v1) detection box in image pixels.
+        center: (3,) ground point under the centre of the block's box, world (m) (equals
+            ``position`` for upright blocks; independent of which way a lying block's studs point).
+        detector_cls: the detector's class before the dimension check.
+    """
+
+    cls: str
+    score: float
+    position: np.ndarray
+    yaw: float
+    resting: str
+    box: tuple[float, float, float, float]
+    center: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    detector_cls: str = ""
+
+
+def load_record(weights: Path) -> dict:
+    """The JSON record beside the weights (``detector.json``), or {} if there is none."""
+    rec = Path(weights).with_suffix(".json")
+    if not rec.is_file():
+        return {}
+    try:
+        return json.loads(rec.read_text())
+    except (OSError, ValueError) as exc:
+        raise PerceptionError(f"weights record {rec} is unreadable: {exc}") from exc
+
+
+def shapes_from_record(record: Mapping) -> dict[str, tuple[RestShape, ...]] | None:
+    raw = record.get("class_shapes")
+    if not raw:
+        return None
+    return {
+        name: tuple(
+            RestShape(
+                s["name"],
+                tuple(s["footprint"]),
+                float(s["height"]),
+                tuple(s["origin_offset"]),
+                tuple(np.asarray(pc, dtype=float) for pc in s.get("pieces", ())),
+            )
+            for s in shapes
+        )
+        for name, shapes in raw.items()
+    }
+
+
+class BlockPerception:
+    """Detector + pose estimation.
+
+    Args:
+        class_dims: class name -> bounding box (x, y, z) in metres (block frame, studs included).
+        weights: detector weights (default: the shipped ``perception/weights/detector.pt``).
+        class_shapes: resting shapes per class; default: those recorded with the weights for the
+            classes in ``class_dims``, else derived from ``class_dims`` (upright, upside down, on a side).
+        pose_config: settings of the pose estimation.
+        threads: torch threads for the detector (default 2).
+        threshold: minimum detection score.
+
+    Raises:
+        PerceptionError: missing/corrupt weights (names the path), or ``class_dims`` that do not cover
+            the detector's classes.
+    """
+
+    def __init__(
+        self,
+        class_dims: Mapping[str, Sequence[float]],
+        weights: Path | None = None,
+        *,
+        class_shapes: Mapping[str, Sequence[RestShape]] | None = None,
+        pose_config: PoseConfig | None = None,
+        threads: int | None = 2,
+        threshold: float = 0.3,
+    ) -> None:
+        from perception.detector import Detector
+
+        if not class_dims:
+            raise PerceptionError("class_dims is empty")
+        path = Path(weights) if weights is not None else DEFAULT_WEIGHTS
+        self.detector = Detector.load(path, threads=threads, threshold=threshold)
+        missing = [c for c in self.detector.config.classes if c not in class_dims]
+        if missing:
+            raise PerceptionError(f"class_dims lacks the detector's classes {missing} (weights {path})")
+        if class_shapes is None:
+            recorded = shapes_from_record(load_record(path)) or {}
+            derived = default_rest_shapes(class_dims)
+            class_shapes = {c: recorded.get(c, derived[c]) for c in class_dims}
+        self.class_dims = {k: tuple(float(v) for v in d) for k, d in class_dims.items()}
+        self.pose = PoseEstimator(class_shapes, pose_config)
+        self.last_timing: dict[str, float] = {}
+
+    def perceive(self, rgb: np.ndarray, depth: np.ndarray, camera, table_z: float) -> list[BlockEstimate]:
+        """The blocks in one RGB-D frame.
+
+        Args:
+            rgb: (H, W, 3) uint8 colour image.
+            depth: (H, W) float z-depth (m), NaN = no data.
+            camera: ``perception.camera.CameraModel`` of the image (crop intrinsics, world pose).
+            table_z: height of the table plane (m).
+
+        Returns:
+            Block estimates, highest score first (detections without enough depth points dropped).
+        """
+        from perception.detector import height_map
+
+        rgb = np.asarray(rgb)
+        depth = np.asarray(depth)
+        if rgb.shape[:2] != depth.shape or rgb.shape[:2] != (camera.height, camera.width):
+            raise PerceptionError(
+                f"rgb {rgb.shape}, depth {depth.shape} and camera {camera.width}x{camera.height} do not match"
+            )
+        t0 = time.perf_counter()
+        height = height_map(depth, camera, table_z)
+        dets = self.detector.detect(rgb, height if self.detector.config.use_depth else None)
+        t1 = time.perf_counter()
+        cloud = None  # the pose step only needs the points inside the boxes
+        results = self.pose.estimate(dets, cloud, camera, table_z, self.detector.config.classes, depth=depth)
+        t2 = time.perf_counter()
+        self.last_timing = {"detect_s": t1 - t0, "pose_s": t2 - t1, "detections": float(len(dets))}
+        out = [
+            BlockEstimate(
+                cls=r.cls,
+                score=r.score,
+                position=r.position,
+                yaw=r.yaw,
+                resting=r.resting,
+                box=r.box,
+                center=r.center,
+                detector_cls=r.detector_cls,
+            )
+            for r in results
+            if r.ok
+        ]
+        out.sort(key=lambda e: -e.score)
+        return out

@@ -1,0 +1,76 @@
+"""Synthetic dataset: reproducible from the seed, labels consistent with the scene, files round-trip."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from megapick.catalog import CATALOG
+from megapick.dataset import DatasetConfig, Generator, _refuse_tracked, load_sample, save_sample
+from megapick.errors import MegapickError
+
+
+@pytest.fixture(scope="module")
+def frames():
+    with Generator(77, DatasetConfig(min_blocks=3, max_blocks=6)) as gen:
+        a = gen.frame(0)
+        b = gen.frame(1)
+        a_again = gen.frame(0)
+    return a, b, a_again
+
+
+def test_reproducible_from_seed(frames) -> None:
+    a, b, a_again = frames
+    assert np.array_equal(a.rgb, a_again.rgb)
+    assert np.array_equal(np.nan_to_num(a.depth), np.nan_to_num(a_again.depth))
+    assert [x.cls for x in a.blocks] == [x.cls for x in a_again.blocks]
+    assert not np.array_equal(a.rgb, b.rgb)  # another index is another scene
+
+
+def test_labels_match_the_scene(frames) -> None:
+    a, _, _ = frames
+    assert 3 <= len(a.blocks) <= 6
+    for lab in a.blocks:
+        assert lab.cls in CATALOG
+        assert lab.resting in {p.name for p in CATALOG[lab.cls].resting_poses}
+        assert 0.0 <= lab.visible_fraction <= 1.0
+        assert lab.heavily_occluded == (lab.visible_fraction < 0.4)
+        if lab.box is None:
+            continue
+        u0, v0, u1, v1 = lab.box
+        assert 0 <= u0 <= u1 < a.camera.width and 0 <= v0 <= v1 < a.camera.height
+        # the footprint centre, lifted to mid-height, projects into (or next to) the visible box
+        uv, _ = a.camera.project(np.array(lab.center) + [0, 0, 0.015])
+        if lab.visible_fraction > 0.8:
+            assert u0 - 4 <= uv[0, 0] <= u1 + 4 and v0 - 4 <= uv[0, 1] <= v1 + 4
+        # the box pixels are the block's in the segmentation
+        assert np.count_nonzero(a.segmentation[int(v0) : int(v1) + 1, int(u0) : int(u1) + 1] == lab.body) == (
+            lab.visible_pixels
+        )
+    # colours vary: not every block wears its class colour
+    assert any(tuple(lab.color) != tuple(CATALOG[lab.cls].color) for lab in a.blocks)
+
+
+def test_files_round_trip(frames, tmp_path: Path) -> None:
+    a, _, _ = frames
+    save_sample(a, tmp_path)
+    back = load_sample(tmp_path / "000000.json")
+    assert np.array_equal(back.rgb, a.rgb)
+    ok = np.isfinite(a.depth)
+    assert np.array_equal(np.isfinite(back.depth), ok)
+    assert np.abs(back.depth[ok] - a.depth[ok]).max() < 1e-4  # 0.1 mm quantisation
+    assert back.blocks == a.blocks
+    assert np.allclose(back.camera.T_world_cam, a.camera.T_world_cam)
+
+
+def test_refuses_a_tracked_folder_in_the_repo(repo: Path) -> None:
+    with pytest.raises(MegapickError, match="inside the repository"):
+        _refuse_tracked(repo / "perception" / "some-data")
+    _refuse_tracked(repo / "runs" / "data")  # ignored by git: fine
+
+
+def test_bad_config_raises() -> None:
+    with pytest.raises(MegapickError, match="min_blocks"):
+        DatasetConfig(min_blocks=5, max_blocks=2)

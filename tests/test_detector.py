@@ -1,0 +1,209 @@
+"""The block detector: decoding, training on tiny synthetic images, weights files, and the shipped
+weights on frames generated here with a fixed seed (floors a few points under the benchmark)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from perception.blocks import DEFAULT_WEIGHTS, BlockPerception
+from perception.detector import (
+    STRIDE,
+    CenterNet,
+    Detector,
+    DetectorConfig,
+    MatchStats,
+    TrainConfig,
+    TrainFrame,
+    _gaussian_targets,
+    decode,
+    detection_loss,
+    height_map,
+    train,
+)
+from perception.errors import PerceptionError
+
+CLASSES = ("square", "bar")
+
+
+def synthetic_frames(n: int, rng: np.random.Generator) -> list[TrainFrame]:
+    """Noise images with bright squares (class 0) and bars (class 1) raised above the 'table'."""
+    out = []
+    for _ in range(n):
+        x = rng.normal(0, 0.3, (4, 96, 96)).astype(np.float32)
+        boxes, classes = [], []
+        for _k in range(int(rng.integers(1, 4))):
+            c = int(rng.integers(2))
+            w, h = (12, 12) if c == 0 else (28, 10)
+            u, v = int(rng.integers(0, 96 - w)), int(rng.integers(0, 96 - h))
+            x[:3, v : v + h, u : u + w] += 1.5
+            x[3, v : v + h, u : u + w] = 1.0
+            boxes.append((u, v, u + w, v + h))
+            classes.append(c)
+        out.append(
+            TrainFrame(
+                x=x.astype(np.float16),
+                boxes=np.array(boxes, np.float32),
+                classes=np.array(classes),
+                faces=np.zeros(len(classes), np.int64),
+                visible=np.ones(len(classes), np.float32),
+            )
+        )
+    return out
+
+
+def test_decode_finds_a_planted_peak() -> None:
+    cfg = DetectorConfig(classes=CLASSES, input_scale=0.5)
+    out = torch.full((1, len(CLASSES) + 7, 20, 30), -10.0)
+    out[0, 1, 7, 11] = 5.0  # class "bar" at cell (x=11, y=7)
+    out[0, 2, 7, 11] = math.log(6.0)  # width 6 cells
+    out[0, 3, 7, 11] = math.log(2.0)  # height 2 cells
+    out[0, 4:6, 7, 11] = 0.5  # centre offset
+    out[0, 6 + 2, 7, 11] = 3.0  # face "side"
+    (dets,) = decode(out, cfg, threshold=0.3)
+    assert len(dets) == 1
+    d = dets[0]
+    assert d.cls == "bar" and d.score > 0.99
+    scale = STRIDE / cfg.input_scale
+    assert np.allclose(d.box, [(11.5 - 3) * scale, (7.5 - 1) * scale, (11.5 + 3) * scale, (7.5 + 1) * scale])
+    assert np.argmax(d.face_probs) == 2
+
+
+def test_targets_peak_at_box_centres() -> None:
+    heat, ignore, reg, regmask, face = _gaussian_targets(
+        np.array([[8.0, 8.0, 24.0, 16.0]]), np.array([1]), np.array([0]), np.array([1.0]), 64, 64, 2, 0.25
+    )
+    iy, ix = np.unravel_index(np.argmax(heat[1]), heat[1].shape)
+    assert (ix, iy) == (4, 3) and heat[1, iy, ix] == 1.0 and heat[0].max() == 0.0
+    assert np.count_nonzero(heat >= 1.0) == 1  # one positive cell, even when the centre lies on a cell edge
+    assert regmask.sum() == 1 and np.isclose(math.exp(reg[0, iy, ix]), 16 / STRIDE)
+    # an instance seen less than min_visible only masks its area out of the loss
+    heat2, ignore2, *_ = _gaussian_targets(
+        np.array([[8.0, 8.0, 24.0, 16.0]]), np.array([1]), np.array([0]), np.array([0.1]), 64, 64, 2, 0.25
+    )
+    assert heat2.max() == 0.0 and ignore2[iy, ix] == 1.0
+
+
+def test_training_reduces_the_loss() -> None:
+    rng = np.random.default_rng(0)
+    frames = synthetic_frames(24, rng)
+    cfg = DetectorConfig(classes=CLASSES, use_depth=True, input_scale=1.0, width=8)
+    torch.manual_seed(0)
+    model = CenterNet(cfg)
+    from perception.detector import _crop_batch
+
+    x, tg = _crop_batch(frames, list(range(8)), 64, 2, np.random.default_rng(1), 0.25)
+    with torch.no_grad():
+        before = float(detection_loss(model(x), tg, 2)[0])
+    result = train(frames, cfg, TrainConfig(epochs=12, batch=8, crop=64, lr=5e-3, threads=1, seed=0))
+    with torch.no_grad():
+        after = float(detection_loss(result.detector.model(x), tg, 2)[0])
+    assert result.steps == 12 * (24 * 2 // 8)
+    assert after < 0.5 * before, (before, after)
+
+
+def test_match_stats_map() -> None:
+    st = MatchStats(CLASSES)
+    gt = np.array([[0, 0, 10, 10], [20, 20, 40, 30]], float)
+    st.add(0, gt, [0, 1], [True, True], np.array([[1, 0, 10, 10], [50, 50, 60, 60]]), [0, 1], [0.9, 0.8])
+    ap = st.average_precision()
+    assert ap["square"] == pytest.approx(1.0) and ap["bar"] == pytest.approx(0.0)
+    assert st.confusion[1, -1] == 1  # the bar was missed
+
+
+def test_missing_weights_raise(tmp_path: Path) -> None:
+    missing = tmp_path / "nope.pt"
+    with pytest.raises(PerceptionError, match="nope.pt"):
+        Detector.load(missing)
+
+
+def test_corrupt_weights_raise(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"this is not a torch file" * 10)
+    with pytest.raises(PerceptionError, match="bad.pt"):
+        Detector.load(bad)
+    wrong = tmp_path / "wrong.pt"
+    torch.save({"config": {"classes": ["a"]}, "state_dict": {}}, wrong)
+    with pytest.raises(PerceptionError, match="wrong.pt"):
+        Detector.load(wrong)
+
+
+def test_save_load_round_trip(tmp_path: Path) -> None:
+    cfg = DetectorConfig(classes=CLASSES, width=8)
+    det = Detector(CenterNet(cfg))
+    det.save(tmp_path / "d.pt")
+    back = Detector.load(tmp_path / "d.pt")
+    assert back.config == cfg
+    x = torch.randn(1, 4, 64, 64)
+    with torch.no_grad():
+        assert torch.allclose(det.model(x), back.model(x), atol=0.05)  # float16 storage
+
+
+def test_height_map_of_the_table_plane() -> None:
+    from perception.camera import CameraModel
+
+    T = CameraModel.pose(np.array([0.0, 0.0, 1.0]), np.diag([1.0, -1.0, -1.0]))  # looking straight down
+    cam = CameraModel.from_fov(40, 30, 1.0, T)
+    depth = np.full((30, 40), 0.87, np.float32)
+    depth[5, 5] = np.nan
+    h = height_map(depth, cam, 0.13)
+    assert np.nanmax(np.abs(h)) < 1e-5 and np.isnan(h[5, 5])
+
+
+# --- the shipped weights on generated frames ----------------------------------------------------
+needs_weights = pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped detector weights")
+
+
+@pytest.fixture(scope="module")
+def perception_and_frames():
+    from megapick.catalog import CATALOG
+    from megapick.dataset import DatasetConfig, Generator
+
+    bp = BlockPerception({n: c.size for n, c in CATALOG.items()})
+    with Generator(31337, DatasetConfig(min_blocks=3, max_blocks=6)) as gen:
+        frames = [gen.frame(i) for i in range(5)]
+    with Generator(31338, DatasetConfig(min_blocks=0, max_blocks=0, patches=0)) as gen:
+        empty = gen.frame(0)
+    return bp, frames, empty
+
+
+@needs_weights
+def test_shipped_weights_find_the_blocks(perception_and_frames) -> None:
+    from megapick.dataset import label_edges
+    from perception.detector import box_iou
+
+    bp, frames, _ = perception_and_frames
+    n = found = right = 0
+    for s in frames:
+        est = bp.perceive(s.rgb, s.depth, s.camera, s.table_z)
+        for g in s.blocks:
+            if g.box is None or g.heavily_occluded:
+                continue
+            n += 1
+            ious = box_iou(label_edges(g.box), np.array([e.box for e in est]).reshape(-1, 4)) if est else []
+            if len(ious) and max(ious) >= 0.5:
+                found += 1
+                right += est[int(np.argmax(ious))].cls == g.cls
+    assert n >= 12
+    assert found / n >= RECALL_FLOOR, (found, n)
+    assert right / max(found, 1) >= CLASS_FLOOR, (right, found)
+
+
+@needs_weights
+def test_empty_table_gives_no_detections(perception_and_frames) -> None:
+    bp, _, empty = perception_and_frames
+    assert empty.blocks == []
+    assert bp.perceive(empty.rgb, empty.depth, empty.camera, empty.table_z) == []
+
+
+def test_block_perception_bad_weights(tmp_path: Path) -> None:
+    with pytest.raises(PerceptionError, match="missing.pt"):
+        BlockPerception({"X1-Y1-Z2": (0.031, 0.031, 0.057)}, tmp_path / "missing.pt")
+
+
+RECALL_FLOOR = 0.80
+CLASS_FLOOR = 0.80
