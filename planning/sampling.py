@@ -16,7 +16,9 @@
    no longer than OMPL's (``docs/planning-benchmarks.md``);
 5. a dense re-check of the path at steps of ``recheck_resolution`` rad (L-inf: no joint moves more than that
    between checked states). A segment that fails (it was checked only at the coarser planning resolution) is
-   re-planned once at the fine resolution; if the path still fails the status is ``RECHECK_FAILED``.
+   re-planned (RRTConnect, 0.25 s, at half the re-check resolution, two passes); if the path still fails, the
+   query is planned again (same resolution, then the re-check resolution) in the time left; only then is the
+   status ``RECHECK_FAILED``.
 
 OMPL's random seed is global: ``config.seed`` calls ``ompl.util.RNG.setSeed(seed + 1)`` (OMPL rejects 0); OMPL
 honours it only before its first random number generator is created, so runs in one process are repeatable only
@@ -398,7 +400,36 @@ class SamplingPlanner:
 
     # --- planning --------------------------------------------------------------------------------
     def plan(self, q_start, q_goal) -> PlanResult:
-        """Plan a collision-free joint path from ``q_start`` (n,) to ``q_goal`` (n,) (rad)."""
+        """Plan a collision-free joint path from ``q_start`` (n,) to ``q_goal`` (n,) (rad).
+
+        When the path fails the dense re-check even after repair, the query is planned again from scratch
+        in the time left (at least 0.5 s): first at the same resolution (a new random search), then with
+        motions checked at the re-check resolution.
+        """
+        cfg = self.config
+        res = self._plan_once(q_start, q_goal)
+        spent = res.planning_time + res.simplify_time + res.recheck_time
+        attempts = [cfg.resolution, cfg.recheck_resolution] if cfg.resolution > cfg.recheck_resolution else []
+        for k, resolution in enumerate(attempts, start=2):
+            if res.status is not PlanStatus.RECHECK_FAILED:
+                break
+            left = max(0.5, cfg.time_limit - spent)
+            retry = SamplingPlanner(self.robot, self.checker, replace(cfg, resolution=resolution, time_limit=left))
+            retry._rng = self._rng
+            again = retry._plan_once(q_start, q_goal)
+            spent += again.planning_time + again.simplify_time + again.recheck_time
+            res = replace(
+                again,
+                planning_time=res.planning_time + again.planning_time,
+                simplify_time=res.simplify_time + again.simplify_time,
+                recheck_time=res.recheck_time + again.recheck_time,
+                checks=res.checks + again.checks,
+                reason=f"attempt {k} (resolution {resolution} rad) after a failed re-check; {again.reason}",
+                extras={**again.extras, "attempts": k},
+            )
+        return res
+
+    def _plan_once(self, q_start, q_goal) -> PlanResult:
         cfg = self.config
         q_start = self._as_q(q_start, "q_start")
         q_goal = self._as_q(q_goal, "q_goal")
@@ -495,30 +526,42 @@ class SamplingPlanner:
             repaired,
         )
 
-    def _repair(self, path: np.ndarray, fine_ok) -> tuple[np.ndarray, int, object]:
-        """Re-plan every segment that fails the fine check, with RRTConnect at the fine resolution."""
+    def _repair(self, path: np.ndarray, fine_ok, rounds: int = 2) -> tuple[np.ndarray, int, object]:
+        """Re-plan every segment that fails the fine check with RRTConnect, checking motions at half the
+        re-check resolution (its states differ from the re-check's, so a grazing contact can slip through
+        at equal resolution); up to ``rounds`` passes."""
         from planning.registry import PLANNERS
 
         cfg = self.config
-        out = [path[0]]
-        repaired = 0
         valid = self._validity()
-        for i in range(path.shape[0] - 1):
-            a, b = path[i], path[i + 1]
-            if fine_ok(a, b):
-                out.append(b)
-                continue
-            holder = None
-            try:
-                sub, _, _, holder = self._ompl_solve(
-                    a, b, valid, max(0.5, cfg.time_limit / 4), cfg.recheck_resolution, PLANNERS["rrtconnect"].factory
-                )
-            finally:
-                self._release(holder)
-            if sub is None:
-                out.append(b)
-                continue
-            out.extend(sub[1:])
-            repaired += 1
-        new = np.array(out)
-        return new, repaired, self.checker.check_path(new, cfg.recheck_resolution)
+        repaired = 0
+        check = None
+        for _ in range(rounds):
+            out = [path[0]]
+            for i in range(path.shape[0] - 1):
+                a, b = path[i], path[i + 1]
+                if fine_ok(a, b):
+                    out.append(b)
+                    continue
+                holder = None
+                try:
+                    sub, _, _, holder = self._ompl_solve(
+                        a,
+                        b,
+                        valid,
+                        0.25,
+                        cfg.recheck_resolution / 2,
+                        PLANNERS["rrtconnect"].factory,
+                    )
+                finally:
+                    self._release(holder)
+                if sub is None:
+                    out.append(b)
+                    continue
+                out.extend(sub[1:])
+                repaired += 1
+            path = np.array(out)
+            check = self.checker.check_path(path, cfg.recheck_resolution)
+            if check.ok:
+                break
+        return path, repaired, check
