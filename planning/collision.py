@@ -588,11 +588,22 @@ class CollisionChecker:
         self._ensure()
         return not self._collides(q)
 
-    def validity_function(self):
-        """A fast ``f(q: np.ndarray) -> bool`` for planners (no shape checks; limits checked)."""
+    def validity_function(self, check_limits: bool = True):
+        """A fast ``f(q: np.ndarray) -> bool`` for planners (no shape checks).
+
+        Args:
+            check_limits: also reject states outside the joint limits (a sampler bounded by the limits,
+                like OMPL's, can skip this).
+        """
         self._ensure()
         lower, upper = self.robot.lower - 1e-9, self.robot.upper + 1e-9
         collides = self._collides
+        if not check_limits:
+
+            def free(q: np.ndarray) -> bool:
+                return not collides(q)
+
+            return free
 
         def valid(q: np.ndarray) -> bool:
             if np.any(q < lower) or np.any(q > upper):

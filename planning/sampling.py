@@ -294,8 +294,8 @@ class SamplingPlanner:
         self._rng = np.random.default_rng(self.config.seed)
 
     # --- helpers ---------------------------------------------------------------------------------
-    def _validity(self) -> Callable[[np.ndarray], bool]:
-        valid = self.checker.validity_function()
+    def _validity(self, check_limits: bool = True) -> Callable[[np.ndarray], bool]:
+        valid = self.checker.validity_function(check_limits)
         margin = self.config.sigma_min_margin
         if margin is None:
             return valid
@@ -452,7 +452,9 @@ class SamplingPlanner:
             return self._finish(path, path, dt, 0.0, checks0, fine_ok, "direct line")
         holder = None
         try:
-            raw, dt, reason, holder = self._ompl_solve(q_start, q_goal, valid, cfg.time_limit, cfg.resolution)
+            raw, dt, reason, holder = self._ompl_solve(
+                q_start, q_goal, self._validity(False), cfg.time_limit, cfg.resolution
+            )
             if raw is None:
                 return PlanResult(
                     PlanStatus.TIMEOUT, empty, empty, dt, 0.0, 0.0, 0.0, self.checker.checks - checks0, reason
