@@ -181,6 +181,9 @@ class PoseConfig:
         refine: run the silhouette fit.
         refine_iters: rounds of the silhouette pattern search.
         refine_pixels: about this many pixels (a regular sub-grid of the box) enter the fit.
+        empty_weight: in the fit of a block that is not upright, weight of model pixels seen at table
+            height (its open underside shows the inner wall at table height), against 1 for a block
+            pixel the model misses.
         merge_fraction: centres closer than this fraction of the smaller footprint side are one block.
     """
 
@@ -196,6 +199,7 @@ class PoseConfig:
     refine: bool = True
     refine_iters: int = 40
     refine_pixels: int = 350
+    empty_weight: float = 0.15
     merge_fraction: float = 0.5
 
 
@@ -290,7 +294,13 @@ def _hull_edges(uv: np.ndarray, kmax: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _soft_iou_cost(
-    P: np.ndarray, pieces: Sequence[np.ndarray], pix: np.ndarray, obs: np.ndarray, cam: tuple, ramp: float = 1.0
+    P: np.ndarray,
+    pieces: Sequence[np.ndarray],
+    pix: np.ndarray,
+    obs: np.ndarray,
+    cam: tuple,
+    ramp: float = 1.0,
+    empty_weight: float = 1.0,
 ) -> np.ndarray:
     """Negative soft IoU (n,) of the model at poses P (n, 3) = (x, y, yaw) with the observed mask.
 
@@ -300,6 +310,8 @@ def _soft_iou_cost(
         pix: (N, 2) pixel coordinates taken into account; obs: (N,) observed mask (0/1) there.
         cam: (R world<-cam, t, fx, fy, cx, cy).
         ramp: width (px) of the linear edge ramp (the spacing of the sampled pixels keeps it smooth).
+        empty_weight: weight of model pixels observed at table height (< 1: a lying block's open
+            underside, which shows the table-level inner wall, costs less than a missed block pixel).
     """
     R, t, fx, fy, cx, cy = cam
     c, s = np.cos(P[:, 2])[:, None], np.sin(P[:, 2])[:, None]
@@ -315,7 +327,7 @@ def _soft_iou_cost(
         sd = (pix[None] @ nrm.transpose(0, 2, 1) - off[:, None, :]).min(axis=2)
         cov = np.maximum(cov, np.clip(sd / ramp + 0.5, 0.0, 1.0))
     inter = np.minimum(cov, obs[None]).sum(axis=1)
-    union = cov.sum(axis=1) + obs.sum() - inter
+    union = inter + empty_weight * (cov.sum(axis=1) - inter) + (obs.sum() - inter)
     return -inter / np.maximum(union, 1e-6)
 
 
@@ -334,18 +346,19 @@ def _pattern_search(
     max_rounds: int,
     step0: tuple[float, float, float] = (0.004, 0.004, math.radians(6.0)),
     ramp: float = 1.0,
+    empty_weight: float = 1.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Batched pattern search from each start in P0 (m, 3); returns the final poses (m, 3) and costs (m,)."""
     P = P0.astype(float).copy()
     step = np.tile(np.asarray(step0, dtype=float), (len(P), 1))
-    cost = _soft_iou_cost(P, pieces, pix, obs, cam, ramp)
+    cost = _soft_iou_cost(P, pieces, pix, obs, cam, ramp, empty_weight)
     active = np.ones(len(P), bool)
     rounds = 0
     while active.any() and rounds < max_rounds:
         rounds += 1
         ids = np.nonzero(active)[0]
         cand = (P[ids, None, :] + _PATTERN[None] * step[ids, None, :]).reshape(-1, 3)
-        cc = _soft_iou_cost(cand, pieces, pix, obs, cam, ramp).reshape(len(ids), len(_PATTERN))
+        cc = _soft_iou_cost(cand, pieces, pix, obs, cam, ramp, empty_weight).reshape(len(ids), len(_PATTERN))
         j = np.argmin(cc, axis=1)
         for row, i in enumerate(ids):
             if cc[row, j[row]] < cost[i] - 1e-9:
@@ -670,7 +683,10 @@ class PoseEstimator:
             if _asymmetric(pieces):
                 starts += [a + math.pi for a in starts]
             P = np.array([[xy0[0], xy0[1], a] for a in starts])
-            params, costs = _pattern_search(P, pieces, pix, obs, cam, self.config.refine_iters, ramp=float(stride))
+            ew = self.config.empty_weight if shape.group != "upright" else 1.0
+            params, costs = _pattern_search(
+                P, pieces, pix, obs, cam, self.config.refine_iters, ramp=float(stride), empty_weight=ew
+            )
             k = int(np.argmin(costs))
             if best is None or costs[k] < best[3]:
                 best = (shape, params[k, :2].copy(), float(params[k, 2]), float(costs[k]))

@@ -16,7 +16,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("perception/weights/detector.pt"), help="weights file")
     parser.add_argument("--epochs", type=int, default=10)
     parser.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
-    parser.add_argument("--frames", type=int, default=0, help="use only the first N frames (0: all)")
+    parser.add_argument("--frames", type=int, default=0, help="train on only the first N frames (0: all)")
     parser.add_argument("--val", type=int, default=40, help="frames held out at the end for validation")
     parser.add_argument("--scale", type=float, default=0.5, help="input scale of the sensor crop (1.0 full, 0.5 half)")
     parser.add_argument("--rgb-only", action="store_true", help="no height channel")
@@ -38,13 +38,14 @@ def run(args: argparse.Namespace) -> int:
     from perception.detector import DetectorConfig, TrainConfig, train
 
     files = dataset_files(args.data)
-    if args.frames:
-        files = files[: args.frames + args.val]
     if len(files) <= args.val:
         from megapick.errors import MegapickError
 
         raise MegapickError(f"{len(files)} frames in {args.data}: need more than --val {args.val}")
+    # validation: always the last --val frames, so runs with different --frames compare on the same set
     train_files, val_files = files[: len(files) - args.val], files[len(files) - args.val :]
+    if args.frames:
+        train_files = train_files[: args.frames]
     config = DetectorConfig(
         classes=tuple(CLASS_NAMES), use_depth=not args.rgb_only, input_scale=args.scale, width=args.width
     )
