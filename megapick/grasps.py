@@ -325,6 +325,10 @@ def same_branch(robot: Any, q_a: np.ndarray, q_b: np.ndarray, margin: float, sam
     that stays clear of them is a cheap sign that both ends lie on one branch.
     """
     a, b = np.asarray(q_a, dtype=float), np.asarray(q_b, dtype=float)
+    # the UR5's elbow and wrist singularities lie at sin(q3) = 0 and sin(q5) = 0: their signs name the
+    # branch exactly (a sampled line can step over the thin singular band)
+    if a.shape[0] >= 5 and any(np.sign(np.sin(a[i])) != np.sign(np.sin(b[i])) for i in (2, 4)):
+        return False
     return all(robot.sigma_min((1 - s) * a + s * b) >= margin for s in np.linspace(0.0, 1.0, samples))
 
 
@@ -420,14 +424,18 @@ class GraspPlanner:
         return same_branch(self.robot, q_a, q_b, self.config.sigma_min_margin, samples)
 
     def _near(self, T: np.ndarray, q_seed: np.ndarray) -> tuple[np.ndarray | None, float]:
-        """IK nearest to q_seed (same branch): used for the pose above a grasp."""
+        """IK of T on the branch of q_seed (the pose above a grasp, the release below the pose above the target).
+
+        The straight descent between the two must not cross a singularity, so a solution on another branch
+        (e.g. the wrist flipped) counts as none.
+        """
         refine = getattr(self.ik, "refine", None)
         if refine is not None:
             r = refine(T, q_seed)
-            if r.ok and r.q is not None:
+            if r.ok and r.q is not None and self.same_branch(q_seed, r.q):
                 return np.asarray(r.q, dtype=float), self.robot.sigma_min(r.q)
         r = self.ik.solve(T, q_current=q_seed)
-        if not r.ok or r.q is None:
+        if not r.ok or r.q is None or not self.same_branch(q_seed, r.q):
             return None, 0.0
         return np.asarray(r.q, dtype=float), self.robot.sigma_min(r.q)
 
@@ -483,20 +491,32 @@ class GraspPlanner:
         )
 
     def score_place(
-        self, cls: BlockClass, grasp: ScoredGrasp, target: np.ndarray, target_yaw: float
+        self, cls: BlockClass, grasp: ScoredGrasp, target: np.ndarray, target_yaw: float, max_branches: int = 4
     ) -> list[PlacePose]:
         """Every equivalent release pose for this grasp, scored (best first)."""
         c = self.config
         out = []
         for yaw, T in place_poses(cls, grasp.candidate, target, target_yaw, c):
-            q_up, sig_up, why = self._ik(above(T, c.approach_height), grasp.q_above)
+            T_up = above(T, c.approach_height)
+            q_up = q = None
+            sig = sig_up = 0.0
+            # the branches of the pose above the target in turn, until the release is reachable below it
+            for k, (qu, su) in enumerate(self._ik_options(T_up, grasp.q_above)):
+                if k >= max_branches:
+                    break
+                q_up, sig_up = qu, su
+                q, sig = self._near(T, qu)
+                if q is not None:
+                    break
             if q_up is None:
+                sig_up, why = self._ik_failure.get(self._key(T_up, grasp.q_above), (0.0, "unreachable: no IK solution"))
                 status = GraspStatus.SINGULAR if why.startswith("singular") else GraspStatus.UNREACHABLE
                 out.append(PlacePose(status, T, yaw, sigma_min=sig_up, reason=f"above the target: {why}"))
                 continue
-            q, sig = self._near(T, q_up)
             if q is None:
-                out.append(PlacePose(GraspStatus.UNREACHABLE, T, yaw, q_above=q_up, reason="release pose unreachable"))
+                out.append(
+                    PlacePose(GraspStatus.UNREACHABLE, T, yaw, q_above=q_up, reason="release pose unreachable below it")
+                )
                 continue
             sig = min(sig, sig_up)
             if sig < c.sigma_min_margin:

@@ -65,6 +65,8 @@ class MotionConfig:
         line_sigma_margin: smallest ``sigma_min`` along the straight descents and lifts: their ends keep
             ``sigma_min_margin``; in between, near a stretched elbow at a far target, a lower value is harmless
             since the joint path is timed in joint space.
+        line_tolerance: when the IK cannot follow a straight line (near the reach limit), a joint interpolation
+            whose tool stays within this distance of the line (m) replaces it.
         block_padding: the other blocks' bounding boxes are grown by this on every side in the planning world (m).
         check_resolution: joint-space resolution of path and timed-trajectory re-checks (rad).
         recheck_rate: rate at which timed trajectories are sampled for the re-check (Hz).
@@ -89,6 +91,7 @@ class MotionConfig:
     cartesian_step: float = 0.005
     sigma_min_margin: float = 0.02
     line_sigma_margin: float = 0.01
+    line_tolerance: float = 0.002
     block_padding: float = 0.003
     check_resolution: float = 0.01
     recheck_rate: float = 100.0
@@ -477,12 +480,41 @@ class MotionPlanner:
             if _ok(res):
                 break
         if not _ok(res):
-            return None, f"{name}: straight line failed: {res.reason}"
-        path = np.asarray(res.path, dtype=float)
+            path = self._near_line(q_start, T_goal)
+            if path is None:
+                return None, f"{name}: straight line failed: {res.reason}"
+            log.debug("%s: straight line failed (%s); a joint interpolation stays on the line", name, res.reason)
+        else:
+            path = np.asarray(res.path, dtype=float)
         chk = checker.check_path(path, resolution=self.config.check_resolution)
         if not chk.ok:
             return None, f"{name}: straight line collides: {checker.colliding_pairs(chk.first_bad_q)[:3]}"
         return path, ""
+
+    def _near_line(self, q_start: np.ndarray, T_goal: np.ndarray, samples: int = 41) -> np.ndarray | None:
+        """Fallback for a straight line the IK cannot follow (near the reach limit): the joint interpolation
+        from ``q_start`` to the goal's IK solution on the same branch, if the tool stays within
+        ``config.line_tolerance`` of the straight line and keeps its orientation. Returns the path or None."""
+        r = self.ik.solve(T_goal, q_current=q_start)
+        if not _ok(r) or r.q is None:
+            return None
+        q_goal = np.asarray(r.q, dtype=float)
+        if np.abs(q_goal - q_start).max() > 1.0:  # another branch, not a short move
+            return None
+        p0, p1 = self.robot.fk(q_start)[:3, 3], np.asarray(T_goal)[:3, 3]
+        d = p1 - p0
+        path = np.linspace(q_start, q_goal, samples)
+        for q in path:
+            T = self.robot.fk(q)
+            p = T[:3, 3]
+            s = float(np.clip((p - p0) @ d / max(d @ d, 1e-12), 0.0, 1.0))
+            if np.linalg.norm(p - (p0 + s * d)) > self.config.line_tolerance:
+                return None
+            if T[:3, 2] @ np.asarray(T_goal)[:3, 2] < np.cos(0.02):
+                return None
+            if self.robot.sigma_min(q) < self.config.line_sigma_margin:
+                return None
+        return path
 
     def _group(
         self, names: Sequence[str], paths: Sequence[np.ndarray], checkers: Sequence[Any], holding: Sequence[bool]

@@ -119,3 +119,26 @@ def test_a_failed_grasp_is_retried_from_a_fresh_frame(monkeypatch, tmp_path: Pat
     assert b.retries == 1
     assert "missed the block" in rec.extras["retry_reasons"]["b"][0]
     assert rec.success and b.placement_error_m <= 0.005
+
+
+def test_near_line_fallback_stays_on_the_line() -> None:
+    """The joint-interpolation fallback of a straight descent keeps the tool on the line, or is refused."""
+    from megapick.grasps import above, pose, top_down_rotation
+    from megapick.motion import MotionPlanner
+    from megapick.workcell import STATIC_BOXES
+
+    sc = one_block("X1-Y2-Z2")
+    mp = MotionPlanner(get_planner("rrtconnect"), sc.robot, STATIC_BOXES)
+    T_low = pose(top_down_rotation(0.3), [0.6, 0.55, 0.90])
+    r = mp.ik.solve(above(T_low, 0.10), q_current=mp.robot.home)
+    assert r.ok
+    path = mp._near_line(r.q, T_low)
+    assert path is not None
+    p0, p1 = mp.robot.fk(path[0])[:3, 3], T_low[:3, 3]
+    for q in path:
+        p = mp.robot.fk(q)[:3, 3]
+        assert np.linalg.norm(np.cross(p - p0, p1 - p0)) / np.linalg.norm(p1 - p0) <= mp.config.line_tolerance + 1e-9
+    np.testing.assert_allclose(mp.robot.fk(path[-1])[:3, 3], p1, atol=1e-3)
+    # a goal 40 cm away along a curve: the interpolated tool leaves the line, so no fallback
+    T_far = pose(top_down_rotation(0.3), [0.2, 0.70, 0.95])
+    assert mp._near_line(r.q, T_far) is None
