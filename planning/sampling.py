@@ -487,9 +487,10 @@ class SamplingPlanner:
         t2 = time.perf_counter()
         check = self.checker.check_path(path, cfg.recheck_resolution)
         repaired = 0
-        if not check.ok and cfg.sigma_min_margin is None:
+        if not check.ok:
             path, repaired, check = self._repair(path, fine_ok)
-        elif cfg.sigma_min_margin is not None and check.ok:
+        if cfg.sigma_min_margin is not None and check.ok:
+            # the margin is enforced on every state the planner checked; here on the path's vertices
             bad = [q for q in path if self.robot.sigma_min(q) < cfg.sigma_min_margin]
             if bad:
                 check = replace(check, ok=False)
