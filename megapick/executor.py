@@ -55,6 +55,7 @@ class ExecutorConfig:
         release_settle_time: time waited after opening, before the retreat (s).
         trace_every: record a trace sample every this many steps.
         tracking_tolerance: worst joint tracking error (rad) tolerated before a step is flagged.
+        relax_force: finger force (N) held for ``relax_time`` (s) before opening at a release (0 s: open at once).
     """
 
     settle_time: float = 0.02
@@ -66,6 +67,8 @@ class ExecutorConfig:
     release_settle_time: float = 0.1
     trace_every: int = 4
     tracking_tolerance: float = 0.1
+    relax_force: float = 2.0
+    relax_time: float = 0.05
 
 
 @dataclass(frozen=True)
@@ -260,6 +263,20 @@ class Executor:
         if not stopped:
             return StepResult(StepStatus.GRIPPER_TIMEOUT, dur, col, f"fingers still moving after {dur:.2f} s")
         return StepResult(StepStatus.OK, dur, col, details={"width": self.cell.gripper.width()})
+
+    def release(self, width: float) -> StepResult:
+        """Let go of a held block: relax the grip to ``config.relax_force`` for ``config.relax_time``, then open.
+
+        Squeezed at full force, a pad sinks slightly into the block's thin wall; opening straight away can
+        drag the block along with that finger (5-6 mm seen). Relaxing first lets the contact recover.
+        """
+        t0 = self.cell.sim_time
+        col = 0
+        if self.config.relax_time > 0:
+            self.cell.gripper.close(self.config.relax_force)
+            col += self.hold(self.config.relax_time)
+        res = self.open_gripper(width)
+        return StepResult(res.status, self.cell.sim_time - t0, col + res.collisions, res.reason, res.details)
 
     def close_gripper(self, force: float, expected_width: float | None = None) -> StepResult:
         """Close the fingers with ``force`` (N) and wait until they stop.

@@ -357,7 +357,7 @@ class _Run:
                 p, _ = cell.block_pose(bid)
                 snap = {"z": float(p[2]), "tcp_z": float(cell.tcp_pose()[2, 3]), "T": ex.block_in_tcp(bid)}
             elif seg.trajectory is None and seg.gripper == "open":
-                res = ex.open_gripper(seg.opening)
+                res = ex.release(seg.opening)
                 out.release_time = cell.sim_time
             else:
                 if seg.gripper == "open":
