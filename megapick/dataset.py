@@ -128,11 +128,11 @@ def silhouette_pieces(cls) -> list[np.ndarray]:
 
     body, studs = [], []
     for piece in cls.collision_pieces:
-        if piece.kind == "cylinder":  # a 12-gon prism is enough for a silhouette (0.5 mm)
+        if piece.kind == "cylinder":  # an 8-gon prism is enough for a silhouette (1 mm)
             r, length = piece.size
-            a = np.linspace(0.0, 2 * np.pi, 12, endpoint=False)
+            a = np.linspace(0.0, 2 * np.pi, 8, endpoint=False) + np.pi / 8
             ring = np.stack([r * np.cos(a), r * np.sin(a)], axis=1)
-            local = np.vstack([np.column_stack([ring, np.full(12, z)]) for z in (-length / 2, length / 2)])
+            local = np.vstack([np.column_stack([ring, np.full(8, z)]) for z in (-length / 2, length / 2)])
             pts = local @ piece.pose[:3, :3].T + piece.pose[:3, 3]
         else:
             pts = piece.points()

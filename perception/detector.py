@@ -469,8 +469,9 @@ def train(
     config: DetectorConfig,
     recipe: TrainConfig,
     on_step: Callable[[int, int, dict[str, float]], None] | None = None,
+    init: Detector | None = None,
 ) -> TrainResult:
-    """Train a detector on prepared frames (see :class:`TrainConfig`).
+    """Train a detector on prepared frames (see :class:`TrainConfig`); ``init``: start from its weights.
 
     Raises:
         PerceptionError: no frames, or frames whose channel count does not match ``config``.
@@ -483,6 +484,12 @@ def train(
     torch.set_num_threads(recipe.threads)
     rng = np.random.default_rng(recipe.seed)
     model = CenterNet(config)
+    if init is not None:
+        if init.config != config:
+            raise PerceptionError(f"initial weights have config {init.config}, training asks for {config}")
+        model.load_state_dict(
+            {k: v.float() if v.is_floating_point() else v for k, v in init.model.state_dict().items()}
+        )
     opt = torch.optim.AdamW(model.parameters(), lr=recipe.lr, weight_decay=recipe.weight_decay)
     per_epoch = max(1, len(frames) * recipe.crops_per_frame // recipe.batch)
     total = per_epoch * recipe.epochs

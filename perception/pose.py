@@ -184,6 +184,8 @@ class PoseConfig:
         empty_weight: in the fit of a block that is not upright, weight of model pixels seen at table
             height (its open underside shows the inner wall at table height), against 1 for a block
             pixel the model misses.
+        iou_scale: among shapes of the same size, a silhouette IoU better by this much counts as
+            much as a detector log-probability better by one.
         merge_fraction: centres closer than this fraction of the smaller footprint side are one block.
     """
 
@@ -200,6 +202,7 @@ class PoseConfig:
     refine_iters: int = 40
     refine_pixels: int = 350
     empty_weight: float = 0.15
+    iou_scale: float = 0.02
     merge_fraction: float = 0.5
 
 
@@ -527,22 +530,30 @@ class PoseEstimator:
         h = hroi[m]
         top = float(np.percentile(h, cfg.height_percentile))
         centre0, axes, extents = self._footprint(pts, camera)
-        shape_name, cls, shape = self._choose(det, names, top, extents)
+        ranked = self._rank(det, names, top, extents)
+        prior, cls, shape = ranked[0]
+        shape_name = shape.name
         long_yaw = math.atan2(axes[1, 0], axes[0, 0])
         xy = centre0
         yaw = long_yaw - (math.pi / 2 if shape.footprint[0] < shape.footprint[1] else 0.0)
         iou = 0.0
         if cfg.refine:
             dontcare = (~mine | occluder) & ~m
-            # the poses of this class and face group with the same footprint look alike from the
-            # footprint alone (e.g. a chamfer lying on its +x or -x side): let the silhouette decide
-            fp = sorted(shape.footprint)
-            siblings = [
-                q
-                for q in self.class_shapes[cls]
-                if q.group == shape.group and np.allclose(sorted(q.footprint), fp, atol=2e-3)
-            ]
-            shape, xy, yaw, iou = self._refine(m, dontcare, (u0, v0), centre0, long_yaw, siblings, camera, table_z)
+            # shapes of the same size and face group look alike to the depth (X1-Y2-Z2, its chamfer
+            # and twin-fillet variants; a chamfer on its +x or -x side): let the silhouette decide
+            # among them, with the detector's probabilities as a prior
+            fp, hb = sorted(shape.footprint), shape.height
+            best = None
+            for pr, c_name, q in ranked:
+                if q.group != shape.group or abs(q.height - hb) > 3e-3:
+                    continue
+                if not np.allclose(sorted(q.footprint), fp, atol=3e-3):
+                    continue
+                q_fit, q_xy, q_yaw, q_iou = self._refine(m, dontcare, (u0, v0), centre0, long_yaw, [q], camera, table_z)
+                total = q_iou / cfg.iou_scale + pr
+                if best is None or total > best[0]:
+                    best = (total, c_name, q_fit, q_xy, q_yaw, q_iou)
+            _, cls, shape, xy, yaw, iou = best
             shape_name = shape.name
         period = 2 * math.pi if _asymmetric(list(shape.model_pieces())) else footprint_period(shape.footprint)
         yaw = wrap_angle(yaw % period)
@@ -599,13 +610,19 @@ class PoseEstimator:
             v = v[:, ::-1]
         return centre, v, ext
 
-    def _choose(
+    def _rank(
         self, det: DetectionLike, names: Sequence[str], top: float, extents: np.ndarray
-    ) -> tuple[str, str, RestShape]:
+    ) -> list[tuple[float, str, RestShape]]:
+        """All (class, resting shape) hypotheses, best first, scored by the detector's log-probabilities
+        of class and face group (weighted) and the match of the measured dimensions.
+
+        Returns:
+            (score, class name, shape) tuples; the score of the dimension-free part is the prior.
+        """
         cfg = self.config
         probs = np.asarray(det.class_probs, dtype=float).reshape(-1)
         faces = np.asarray(det.face_probs, dtype=float).reshape(-1)
-        best, best_score = None, -np.inf
+        out = []
         for ci, cname in enumerate(names):
             if cname not in self.class_shapes:
                 continue
@@ -618,12 +635,12 @@ class PoseEstimator:
                     + ((extents[1] - fs) / cfg.dim_sigma) ** 2
                 )
                 pf = faces[FACE_GROUPS.index(shape.group)] if len(faces) == 3 else 1.0 / 3
-                score = cfg.weight_detector * (math.log(pc + 1e-4) + math.log(pf + 1e-3)) - 0.5 * dim_cost
-                if score > best_score:
-                    best, best_score = (shape.name, cname, shape), score
-        if best is None:
+                prior = cfg.weight_detector * (math.log(pc + 1e-4) + math.log(pf + 1e-3))
+                out.append((prior - 0.5 * dim_cost, prior, cname, shape))
+        if not out:
             raise PerceptionError(f"no detector class is among the known classes {sorted(self.class_shapes)}")
-        return best
+        out.sort(key=lambda t: -t[0])
+        return [(prior, cname, shape) for _, prior, cname, shape in out]
 
     def _refine(
         self,

@@ -25,6 +25,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--batch", type=int, default=16)
     parser.add_argument("--lr", type=float, default=3e-3)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--init", type=Path, default=None, help="start from these weights (continue a training)")
     parser.add_argument("--time-limit", type=float, default=0.0, help="stop training after this many seconds")
     parser.add_argument(
         "--snapshots", type=str, default="", help="comma-separated seconds at which to evaluate a copy (budget curve)"
@@ -35,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
     from megapick.catalog import CLASS_NAMES
     from megapick.console import console, print_table, progress
     from megapick.dataset import class_shapes_record, dataset_files, load_sample, train_frame
-    from perception.detector import DetectorConfig, TrainConfig, train
+    from perception.detector import Detector, DetectorConfig, TrainConfig, train
 
     files = dataset_files(args.data)
     if len(files) <= args.val:
@@ -69,10 +70,17 @@ def run(args: argparse.Namespace) -> int:
             frames.append(train_frame(load_sample(f), config))
             bar.advance(t)
         t = bar.add_task("training", total=None)
-        result = train(frames, config, recipe, on_step=lambda s, n, parts: bar.update(t, completed=s, total=n))
+        init = Detector.load(args.init) if args.init is not None else None
+        result = train(
+            frames, config, recipe, on_step=lambda s, n, parts: bar.update(t, completed=s, total=n), init=init
+        )
     del frames
     from megapick.bench.perception import evaluate_files
 
+    previous = None
+    if args.init is not None and args.init.with_suffix(".json").is_file():
+        prev = json.loads(args.init.with_suffix(".json").read_text())
+        previous = {k: prev.get(k) for k in ("command", "training", "validation", "budget_curve", "initialised_from")}
     metrics = evaluate_files(result.detector, val_files)
     budget = []
     for secs, steps, det in result.snapshots:
@@ -97,6 +105,7 @@ def run(args: argparse.Namespace) -> int:
             f"--{k.replace('_', '-')} {v}" for k, v in vars(args).items() if k not in ("_run", "debug", "command")
         ),
         "training": {"steps": result.steps, "seconds": round(result.seconds, 1), "history": result.history[-5:]},
+        "initialised_from": previous,
         "validation": metrics,
         "budget_curve": budget,
         "class_shapes": class_shapes_record(),
