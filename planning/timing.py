@@ -21,11 +21,12 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import Enum
 
 import numpy as np
 
+from planning.collision import CollisionChecker
 from planning.collision import densify as densify_path
 from planning.errors import PlanningError
 from planning.trajectory import RuckigTrajectory, ToppraTrajectory, Trajectory
@@ -203,6 +204,7 @@ def retime(
     tolerance: float = 0.01,
     deviation_tolerance: float = 0.02,
     max_retries: int = 4,
+    checker: CollisionChecker | None = None,
 ) -> TimingResult:
     """Time-optimal retiming of a joint path with TOPP-RA, verified at 1 kHz.
 
@@ -215,7 +217,38 @@ def retime(
         deviation_tolerance: allowed distance (rad) of the timed path from the polyline.
         max_retries: limit rescalings after a violation (velocity and acceleration limits are scaled
             separately, each by the excess measured on it).
+        checker: when given, the timed trajectory sampled at 1 kHz is also collision-checked (the spline
+            strays a few mm from the checked segments); on a collision the path is densified twice as
+            finely and retimed (at most twice) before the status becomes FAILED.
     """
+    t0 = time.perf_counter()
+    res = _retime(path, limits, densify, grid_points, tolerance, deviation_tolerance, max_retries)
+    if checker is None or not res.ok:
+        return res
+    step = densify
+    for _ in range(3):
+        _, q, _, _ = res.trajectory.sample_uniform(1000.0)
+        check = checker.check_path(q, 0.01)
+        if check.ok:
+            return replace(res, compute_time=time.perf_counter() - t0)
+        bad = f"timed path collides ({check.pairs}) near sample {check.first_bad_index} with knots every {step} rad"
+        step /= 2
+        again = _retime(path, limits, step, grid_points, tolerance, deviation_tolerance, max_retries)
+        if not again.ok:
+            break
+        res = again
+    return replace(res, status=TimingStatus.FAILED, compute_time=time.perf_counter() - t0, reason=bad)
+
+
+def _retime(
+    path: np.ndarray,
+    limits: Limits,
+    densify: float,
+    grid_points: int | None,
+    tolerance: float,
+    deviation_tolerance: float,
+    max_retries: int,
+) -> TimingResult:
     t0 = time.perf_counter()
     path = np.asarray(path, dtype=float)
     if path.ndim != 2 or path.shape[1] != limits.n or not np.all(np.isfinite(path)):

@@ -58,3 +58,21 @@ def test_misuse_raises() -> None:
         retime(np.zeros((3, 5)), LIMITS)
     with pytest.raises(PlanningError, match="q1"):
         point_to_point(np.zeros(6), np.zeros(3), LIMITS)
+
+
+def test_retime_with_checker_rejects_a_colliding_trajectory() -> None:
+    from megapick import ROBOT_SRDF, ROBOT_URDF, TCP_FRAME
+    from planning.collision import CollisionChecker, CollisionWorld
+    from planning.robot import RobotModel
+
+    robot = RobotModel(ROBOT_URDF, ROBOT_SRDF, tool_frame=TCP_FRAME)
+    q0 = np.array([-0.9, -1.2, -1.8, -1.7, 1.57, 0.0])
+    q1 = np.array([0.9, -1.2, -1.8, -1.7, 1.57, 0.0])
+    free = CollisionChecker(robot, CollisionWorld())
+    assert retime(np.vstack([q0, q1]), LIMITS, checker=free).ok
+    w = CollisionWorld()
+    T = np.eye(4)
+    T[:3, 3] = robot.fk((q0 + q1) / 2)[:3, 3]
+    w.add_box("wall", (0.12, 0.12, 0.25), T)
+    res = retime(np.vstack([q0, q1]), LIMITS, checker=CollisionChecker(robot, w))
+    assert res.status is TimingStatus.FAILED and "wall" in res.reason

@@ -61,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
                 "rrtconnect", robot, ck, time_limit=5.0, resolution=0.1, range=0.5, seed=args.seed
             ).plan(p.start, p.goal)
             if plan.ok:
-                res = retime(plan.path, limits)
+                res = retime(plan.path, limits, checker=ck)
                 _, q, _, _ = res.trajectory.sample_uniform(1000.0) if res.trajectory is not None else (0, None, 0, 0)
                 collision_free = bool(q is not None and ck.check_path(q, 0.01).ok)
                 rows.append(
