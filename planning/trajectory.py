@@ -210,6 +210,21 @@ class ToppraTrajectory(Trajectory):
         self.n = int(np.atleast_2d(spline.eval(np.array([0.0]))).shape[1])
 
     def _sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        sp = self.spline
+        if all(hasattr(sp, a) for a in ("_ts", "_us", "_ss", "_velocities", "_path")) and sp._us is not None:
+            # ParametrizeConstAccel: evaluate s(t), sd(t), sdd(t) once, vectorised (toppra loops in Python)
+            ts, us = sp._ts, sp._us
+            i = np.clip(np.searchsorted(ts, t, side="right") - 1, 0, us.shape[0] - 1)
+            dt = t - ts[i]
+            u = us[i]
+            v = sp._velocities[i] + dt * u
+            s = sp._ss[i] + dt * sp._velocities[i] + 0.5 * dt * dt * u
+            path = sp._path
+            d1 = np.asarray(path(s, 1)).reshape(t.shape[0], self.n)
+            q = np.asarray(path(s)).reshape(t.shape[0], self.n)
+            qd = d1 * v[:, None]
+            qdd = np.asarray(path(s, 2)).reshape(t.shape[0], self.n) * (v * v)[:, None] + d1 * u[:, None]
+            return q, qd, qdd
         q = np.atleast_2d(self.spline.eval(t)).reshape(t.shape[0], self.n)
         qd = np.atleast_2d(self.spline.evald(t)).reshape(t.shape[0], self.n)
         qdd = np.atleast_2d(self.spline.evaldd(t)).reshape(t.shape[0], self.n)
