@@ -549,7 +549,16 @@ class PoseEstimator:
                     continue
                 if not np.allclose(sorted(q.footprint), fp, atol=3e-3):
                     continue
-                q_fit, q_xy, q_yaw, q_iou = self._refine(m, dontcare, (u0, v0), centre0, long_yaw, [q], camera, table_z)
+                if best is None:
+                    q_fit, q_xy, q_yaw, q_iou = self._refine(
+                        m, dontcare, (u0, v0), centre0, long_yaw, [q], camera, table_z
+                    )
+                else:  # start from the first fit: same footprint, so the same place and long axis
+                    f0 = best[2].footprint
+                    fitted_long = best[4] + (math.pi / 2 if f0[0] < f0[1] else 0.0)
+                    q_fit, q_xy, q_yaw, q_iou = self._refine(
+                        m, dontcare, (u0, v0), best[3], fitted_long, [q], camera, table_z, warm=True
+                    )
                 total = q_iou / cfg.iou_scale + pr
                 if best is None or total > best[0]:
                     best = (total, c_name, q_fit, q_xy, q_yaw, q_iou)
@@ -652,8 +661,10 @@ class PoseEstimator:
         shapes: Sequence[RestShape],
         camera,
         table_z: float,
+        warm: bool = False,
     ) -> tuple[RestShape, np.ndarray, float, float]:
-        """Fit (x, y, yaw) of the candidate shapes to the observed mask.
+        """Fit (x, y, yaw) of the candidate shapes to the observed mask (``warm``: the start is already
+        a fit of a similar shape: small steps, no extra turns of the footprint).
 
         Objective: soft IoU of the projected model (union of convex pieces, linear edge ramp as wide
         as the pixel sampling) with the observed above-table mask, on a regular sub-grid of about
@@ -691,7 +702,9 @@ class PoseEstimator:
                     pieces.append(v)
             yaw0 = long_yaw - (math.pi / 2 if shape.footprint[0] < shape.footprint[1] else 0.0)
             fl, fs = max(shape.footprint), min(shape.footprint)
-            if footprint_period(shape.footprint) < math.pi:
+            if warm:
+                starts = [yaw0]
+            elif footprint_period(shape.footprint) < math.pi:
                 starts = [yaw0, yaw0 + math.pi / 4]
             elif fl / fs < 1.4:
                 starts = [yaw0, yaw0 + math.pi / 2]
@@ -701,8 +714,10 @@ class PoseEstimator:
                 starts += [a + math.pi for a in starts]
             P = np.array([[xy0[0], xy0[1], a] for a in starts])
             ew = self.config.empty_weight if shape.group != "upright" else 1.0
+            step0 = (0.0015, 0.0015, math.radians(2.0)) if warm else (0.004, 0.004, math.radians(6.0))
+            rounds = self.config.refine_iters // 2 if warm else self.config.refine_iters
             params, costs = _pattern_search(
-                P, pieces, pix, obs, cam, self.config.refine_iters, ramp=float(stride), empty_weight=ew
+                P, pieces, pix, obs, cam, rounds, step0=step0, ramp=float(stride), empty_weight=ew
             )
             k = int(np.argmin(costs))
             if best is None or costs[k] < best[3]:
