@@ -56,6 +56,8 @@ class ExecutorConfig:
         trace_every: record a trace sample every this many steps.
         tracking_tolerance: worst joint tracking error (rad) tolerated before a step is flagged.
         relax_force: finger force (N) held for ``relax_time`` (s) before opening at a release (0 s: open at once).
+            Off by default: on assignment 2 (10 seeds) relaxing for 0.05 s left more blocks stuck to a pad
+            (3 of 50 instead of 1 of 50).
     """
 
     settle_time: float = 0.02
@@ -68,7 +70,7 @@ class ExecutorConfig:
     trace_every: int = 4
     tracking_tolerance: float = 0.1
     relax_force: float = 2.0
-    relax_time: float = 0.05
+    relax_time: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -267,8 +269,9 @@ class Executor:
     def release(self, width: float) -> StepResult:
         """Let go of a held block: relax the grip to ``config.relax_force`` for ``config.relax_time``, then open.
 
-        Squeezed at full force, a pad sinks slightly into the block's thin wall; opening straight away can
-        drag the block along with that finger (5-6 mm seen). Relaxing first lets the contact recover.
+        Squeezed at full force, a pad can sink into the block's thin (1.2 mm) collision wall; opening then
+        drags the block along with that finger (5-6 mm seen) or lifts it with the retreat. Relaxing first
+        was meant to let the contact recover (measured: it does not help; off by default).
         """
         t0 = self.cell.sim_time
         col = 0
