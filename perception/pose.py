@@ -170,7 +170,8 @@ class PoseConfig:
     Attributes:
         table_margin: a point counts as block when this far above the table plane (m).
         max_height: points higher than this above the table are occluders, ignored (m).
-        box_pad: detection boxes are grown by this many pixels on each side.
+        box_pad: detection boxes are grown by this many pixels on each side ...
+        box_pad_fraction: ... plus this fraction of their larger side (a detector's box may be short).
         min_pixels: fewer block pixels than this -> status ``TOO_FEW_POINTS``.
         depth_sigma: depth noise at 1 m (m, standard deviation along the optical axis; it grows with
             the square of the depth), for the covariance correction.
@@ -192,6 +193,7 @@ class PoseConfig:
     table_margin: float = 0.008
     max_height: float = 0.15
     box_pad: int = 3
+    box_pad_fraction: float = 0.0
     min_pixels: int = 12
     depth_sigma: float = 0.007
     height_percentile: float = 93.0
@@ -461,12 +463,16 @@ class PoseEstimator:
         return self._merge(results)
 
     # --- steps --------------------------------------------------------------------------------
+    def _pad(self, box: Sequence[float]) -> float:
+        """Padding (px) of a detection box: ``box_pad`` plus ``box_pad_fraction`` of its larger side."""
+        return self.config.box_pad + self.config.box_pad_fraction * max(box[2] - box[0], box[3] - box[1])
+
     def _padded(self, box: Sequence[float], H: int, W: int) -> tuple[int, int, int, int]:
-        p = self.config.box_pad
-        u0 = max(0, int(math.floor(box[0])) - p)
-        v0 = max(0, int(math.floor(box[1])) - p)
-        u1 = min(W, int(math.ceil(box[2])) + 1 + p)
-        v1 = min(H, int(math.ceil(box[3])) + 1 + p)
+        p = self._pad(box)
+        u0 = max(0, int(math.floor(box[0] - p)))
+        v0 = max(0, int(math.floor(box[1] - p)))
+        u1 = min(W, int(math.ceil(box[2] + p)) + 1)
+        v1 = min(H, int(math.ceil(box[3] + p)) + 1)
         return u0, v0, u1, v1
 
     def _ownership(self, detections: Sequence[DetectionLike], H: int, W: int) -> np.ndarray:
@@ -478,8 +484,8 @@ class PoseEstimator:
             if u0 >= u1 or v0 >= v1:
                 continue
             cu, cv = (det.box[0] + det.box[2]) / 2, (det.box[1] + det.box[3]) / 2
-            hu = max((det.box[2] - det.box[0]) / 2, 1.0) + self.config.box_pad
-            hv = max((det.box[3] - det.box[1]) / 2, 1.0) + self.config.box_pad
+            hu = max((det.box[2] - det.box[0]) / 2, 1.0) + self._pad(det.box)
+            hv = max((det.box[3] - det.box[1]) / 2, 1.0) + self._pad(det.box)
             uu = (np.arange(u0, u1) - cu) / hu
             vv = (np.arange(v0, v1) - cv) / hv
             d = np.maximum(np.abs(uu)[None, :], np.abs(vv)[:, None])

@@ -121,15 +121,17 @@ def benchmark(frames: int, seed: int, weights: Path | None = None, out_dir: Path
     classes = bp.detector.config.classes
     shapes = {n: {s.name: s for s in v} for n, v in bp.pose.class_shapes.items()}
     stats = MatchStats(classes)
-    lat, pos_err, yaw_err, face_ok = [], [], [], []
+    lat, cpu, det_s, pos_err, yaw_err, face_ok = [], [], [], [], [], []
     up_ok = up_n = any_ok = any_n = 0
     with progress() as bar:
         task = bar.add_task(f"perception (seed {seed})", total=frames)
         for fi, s in enumerate(iter_samples(seed, frames)):
             gts = [b for b in s.blocks if b.box is not None]
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             est = bp.perceive(s.rgb, s.depth, s.camera, s.table_z)
             lat.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
+            det_s.append(bp.last_timing.get("detect_s", 0.0))
             stats.add(
                 fi,
                 np.array([label_edges(b.box) for b in gts]).reshape(-1, 4),
@@ -172,6 +174,9 @@ def benchmark(frames: int, seed: int, weights: Path | None = None, out_dir: Path
         "latency_median_ms": round(1000 * float(np.median(lat)), 2),
         "latency_p95_ms": round(1000 * float(np.percentile(lat, 95)), 2),
         "latency_max_ms": round(1000 * float(np.max(lat)), 2),
+        "detector_latency_median_ms": round(1000 * float(np.median(det_s)), 2),
+        "cpu_median_ms": round(1000 * float(np.median(cpu)), 2),
+        "load_average": round(_load(), 2),
         "position_error_max_m": round(float(np.max(pos_err)), 5) if pos_err else None,
         "yaw_error_p95_deg": round(float(np.percentile(yaw_err, 95)), 3) if yaw_err else None,
         "recall": round(float(conf[:, :-1].sum() / max(int(conf.sum()), 1)), 4),
@@ -184,6 +189,15 @@ def benchmark(frames: int, seed: int, weights: Path | None = None, out_dir: Path
         result["confusion_image"] = str(_confusion_image(conf, classes, out_dir / "confusion.png"))
     result["confusion"] = conf.tolist()
     return result
+
+
+def _load() -> float:
+    import os
+
+    try:
+        return float(os.getloadavg()[0])
+    except OSError:  # pragma: no cover - not on every platform
+        return float("nan")
 
 
 def _confusion_image(conf: np.ndarray, classes: Sequence[str], path: Path) -> Path:
@@ -234,6 +248,9 @@ def run(args: argparse.Namespace) -> int:
             ("latency median (ms)", r["latency_median_ms"], "<= 100"),
             ("latency p95 (ms)", r["latency_p95_ms"], ""),
             ("latency max (ms)", r["latency_max_ms"], ""),
+            ("  of which detector, median (ms)", r["detector_latency_median_ms"], ""),
+            ("CPU time per frame, median (ms)", r["cpu_median_ms"], ""),
+            ("machine load average (1 min)", r["load_average"], ""),
         ],
     )
     print_table(
