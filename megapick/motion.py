@@ -16,7 +16,8 @@ collision-checked against the table, ledge, wall and the other blocks (the held 
 tool during the transfer); every path is timed with TOPP-RA under the scenario's limits (acceleration
 scaled by ``holding_acceleration_scale`` while holding) and the timed trajectory is re-checked densely.
 With ``seed-linear`` every move is the seed's straight tool-space line (0.3 m/s free, 0.1 m/s near the
-blocks, free moves via the checkpoint on the goal's side), not collision-checked, as the seed did.
+blocks, free moves through the checkpoints on the start's and the goal's side), not collision-checked,
+as the seed did.
 """
 
 from __future__ import annotations
@@ -84,6 +85,8 @@ class MotionConfig:
         sampling_alternatives: (grasp, place) pairs tried in turn when the motion of the best one cannot be
             planned (sampling planners: each failure may cost a planning budget).
         seed_alternatives: the same for seed-linear (its failures are quick: a joint limit, a singularity).
+        seed_wrist_margin: seed-linear prefers grasp/place yaws whose predicted wrist_3 angle stays this far
+            inside the joint's limits (rad).
         corner_radius: blended corners are cut within this joint distance of the junction (rad); the cut
             pieces are collision-checked again.
     """
@@ -103,6 +106,7 @@ class MotionConfig:
     blend: bool = False
     sampling_alternatives: int = 4
     seed_alternatives: int = 4
+    seed_wrist_margin: float = 0.35
     corner_radius: float = 0.2
 
 
@@ -704,6 +708,8 @@ class MotionPlanner:
         timings["grasp"] = choice.compute_time
         if not choice.ok:
             return fail(MotionStatus.NO_GRASP, choice.reason, choice)
+        if not sampling:
+            choice = self._seed_wrist_order(choice, q_start)
         # the best (grasp, place) pair first; the next ones when a motion cannot be planned for it
         n_alt = self.config.sampling_alternatives if sampling else self.config.seed_alternatives
         first_failure: tuple[MotionStatus, str] | None = None
@@ -721,6 +727,50 @@ class MotionPlanner:
                 first_failure = (status, why)
         assert first_failure is not None
         return fail(first_failure[0], first_failure[1], choice)
+
+    def _seed_wrist_order(self, choice: GraspChoice, q_start: np.ndarray) -> GraspChoice:
+        """The choice's (grasp, place) pairs reordered for seed-linear by the wrist_3 travel they cost.
+
+        The seed's lines turn the tool by the shortest rotation, so wrist_3 ends where the chosen yaw puts
+        it: of the yaws equivalent under the block's symmetry (the two gripper flips, and the target yaw
+        modulo ``yaw_symmetry``), the pairs that keep wrist_3 inside its limits (with
+        ``config.seed_wrist_margin``) all along the approach and the transfer come first (predicted by
+        ``SeedLinearPlanner.coarse_transfer``), least wrist travel first (plus half the final distance from the
+        middle of the range); ties keep the grasp planner's order.
+        """
+        base = self._baseline
+        h = self.grasp_config.approach_height
+        lo, hi = self.robot.lower[-1], self.robot.upper[-1]
+        m = self.config.seed_wrist_margin
+        ranked = []
+        cache: dict[bytes, np.ndarray] = {}
+
+        def coarse(q: np.ndarray, T: np.ndarray) -> np.ndarray:
+            key = np.round(np.concatenate([q, T.ravel()]), 5).tobytes()
+            if key not in cache:
+                cache[key] = base.coarse_transfer(q, T)
+            return cache[key]
+
+        for i, (g, p) in enumerate(choice.pairs):
+            try:
+                A = coarse(q_start, above(g.candidate.T_tcp, h))  # approach (the descent and lift keep wrist_3)
+                X = coarse(A[-1], above(p.T_tcp, h))  # transfer
+            except Exception as exc:  # noqa: BLE001 - a pair whose prediction fails goes last
+                log.debug("wrist prediction failed for pair %d: %s", i, exc)
+                ranked.append((True, math.inf, i, (g, p)))
+                continue
+            w = np.concatenate([A[:, -1], X[:, -1]])
+            outside = bool(w.min() < lo + m or w.max() > hi - m)
+            # least wrist travel, plus a pull towards the middle of the range so the wrist does not drift block
+            # after block towards a limit
+            cost = float(np.abs(np.diff(w)).sum() + 0.5 * abs(w[-1] - 0.5 * (lo + hi)))
+            ranked.append((outside, cost, i, (g, p)))
+        ranked.sort(key=lambda r: r[:3])
+        pairs = tuple(r[3] for r in ranked)
+        if not pairs:
+            return choice
+        g, p = pairs[0]
+        return dataclasses.replace(choice, pick=g, place=p, pairs=pairs)
 
     def _plan_pair(
         self,
@@ -794,4 +844,15 @@ class MotionPlanner:
                 seg = dataclasses.replace(seg, gripper="open", opening=cand.opening)
             segs.append(seg)
             q = seg.trajectory.end
+        # the seed's lines are not planned around obstacles, but a pair whose lines would drive the arm into
+        # the cell (the upper arm into the back wall near the base) is dropped for the next yaw/pair
+        static = scene.checker(cand.opening, exclude=scene.blocks)
+        for seg in segs:
+            if seg.trajectory is None:
+                continue
+            _, qs, _, _ = seg.trajectory.sample_uniform(50.0)
+            chk = static.check_path(qs, resolution=2 * self.config.check_resolution)
+            if not chk.ok:
+                pairs = static.colliding_pairs(chk.first_bad_q)[:3]
+                return None, MotionStatus.COLLISION, f"{seg.name}: the seed's line would hit the cell: {pairs}"
         return segs, MotionStatus.OK, ""

@@ -10,12 +10,19 @@ with position and orientation gains ``K = diag(kp_pos I3, kp_rot I3)`` and a dam
 first goes up, then to one of two fixed checkpoints (the one on the side of the goal), then to the
 goal, stopping at each.
 
-The checkpoints of this cell (world, m): ``(0.3, 0.55, 1.2)`` and ``(0.7, 0.55, 1.2)``. Both are
-0.55 m below the base (z 1.75) and 0.2 m to either side of it in x, 0.2 m in front of the base
-axis in y (y 0.35), above the middle of the table's depth, where the arm is far from the shoulder
-singularity (wrist on the base axis) and from the elbow singularity (stretched); the right one is
-next to the home tool position (0.68, 0.55, 1.18). A goal with x < 0.5 is reached through the left
-checkpoint, otherwise through the right one.
+The checkpoints of this cell (world, m): ``(0.3, 0.65, 1.15)`` and ``(0.7, 0.65, 1.15)``, tool pointing
+down. The seed placed its two checkpoints on either side of the table, at the course's approach height
+(a block at z 0.92 approached from z 1.1); here they are 5 cm above our approach poses (tcp at z ~1.07)
+and 0.2 m to either side of the base (x 0.5), and 0.3 m in front of the base axis (y 0.35), away from
+the back wall (y -0.02). The front distance is what keeps the arm off the wall: the UR5's home branch
+(q0 of the course) has the elbow on the far side of the base from the tool, so the closer the tool passes
+in front of the base, the more the arm folds and the farther back the elbow swings. With the tool
+crossing between the checkpoints at y 0.55 (the first choice) the elbow reaches y 0.05 and, with the
+wrist turned, the forearm and upper arm touch the wall; at y 0.65 the elbow stays at y >= 0.15
+(``tests/test_baseline.py`` checks every line of the cell against the planning collision checker).
+Free moves pass the checkpoint on the start's side, then the one on the goal's side when that differs
+(x < ``side_x`` is the left side), so the tool crosses in front of the base only on the checked line
+between the two.
 
 Every line has a trapezoidal speed profile (``accel``, 2 m/s^2 by default: 0.15 s of ramp at 0.3 m/s;
 the seed's report gives none, but a velocity step is not executable) and ends with a short settle
@@ -89,7 +96,7 @@ class SeedLinearConfig:
     accel: float = 2.0
     rot_speed: float = 1.0
     checkpoints: tuple[tuple[float, float, float], tuple[float, float, float]] = field(
-        default=((0.3, 0.55, 1.2), (0.7, 0.55, 1.2))
+        default=((0.3, 0.65, 1.15), (0.7, 0.65, 1.15))
     )
     side_x: float = 0.5
     tol_pos: float = 5e-4
@@ -403,25 +410,73 @@ class SeedLinearPlanner:
         return self._run(q, [("line", T, speed)])
 
     def checkpoint_for(self, T_goal: np.ndarray) -> np.ndarray:
-        """The checkpoint (3,) on the side of the goal: left (small x) when goal x < ``config.side_x``."""
+        """The checkpoint (3,) on the side of a pose (4, 4): left (small x) when its x < ``config.side_x``."""
         left, right = (np.asarray(c, dtype=float) for c in self.config.checkpoints)
-        return left if T_goal[0, 3] < self.config.side_x else right
+        return left if np.asarray(T_goal)[0, 3] < self.config.side_x else right
 
-    def transfer(self, q_start: np.ndarray, T_goal: np.ndarray) -> BaselineResult:
-        """Up to the checkpoints' height, to the checkpoint on the goal's side, then to ``T_goal``; at free speed.
+    def transfer_waypoints(self, q_start: np.ndarray, T_goal: np.ndarray) -> list[tuple[str, np.ndarray]]:
+        """The tool poses of a free move: ``(name, pose (4, 4))`` in order, ``T_goal`` last.
 
-        The tool keeps its orientation on the way up, turns to the goal's orientation on the way to the
-        checkpoint and keeps it to the goal.
+        Up to the checkpoints' height (orientation kept), to the checkpoint on the start's side (turning to
+        the goal's orientation), to the one on the goal's side if that is the other one, then to the goal.
         """
         q, T = self._inputs(q_start, T_goal)
-        cp = self.checkpoint_for(T)
         T0 = self.robot.fk(q, self.fid)
+        cp_start, cp_goal = self.checkpoint_for(T0), self.checkpoint_for(T)
         up = T0.copy()
-        up[2, 3] = max(T0[2, 3], cp[2])
-        at_cp = T.copy()
-        at_cp[:3, 3] = cp
+        up[2, 3] = max(T0[2, 3], cp_start[2])
+        out = [("up", up)]
+        for i, cp in enumerate([cp_start] if np.allclose(cp_start, cp_goal) else [cp_start, cp_goal]):
+            at_cp = T.copy()
+            at_cp[:3, 3] = cp
+            out.append(("to checkpoint" if i == 0 else "to other checkpoint", at_cp))
+        out.append(("to goal", T))
+        return out
+
+    def transfer(self, q_start: np.ndarray, T_goal: np.ndarray) -> BaselineResult:
+        """A free move through the checkpoints (see :meth:`transfer_waypoints`), at free speed."""
+        q, T = self._inputs(q_start, T_goal)
         v = self.config.free_speed
-        return self._run(q, [("up", up, v), ("to checkpoint", at_cp, v), ("to goal", T, v)])
+        return self._run(q, [(name, P, v) for name, P in self.transfer_waypoints(q, T)])
+
+    def coarse_transfer(self, q_start: np.ndarray, T_goal: np.ndarray, step: float = 0.01) -> np.ndarray:
+        """The joint path (k, n) of :meth:`transfer`, predicted cheaply: the same lines (the same shortest
+        rotations) followed at ``step`` m (and at most 0.05 rad of tool turn) per point by two damped Newton
+        steps each, instead of 1 kHz control. It stays on the start's IK branch as the real motion does, so
+        its wrist_3 angles are the real ones (unwrapped) to a few mrad; about 10-20 ms per transfer.
+
+        Args:
+            q_start: start configuration (n,) (rad).
+            T_goal: goal tool pose (4, 4).
+            step: tool distance between path points (m).
+        """
+        q, T = self._inputs(q_start, T_goal)
+        lam2 = self.config.damping**2
+        T_from = self.robot.fk(q, self.fid)
+        out = [q.copy()]
+        for _, T_to in self.transfer_waypoints(q, T):
+            p0, p1, R0 = T_from[:3, 3], T_to[:3, 3], T_from[:3, :3]
+            w = _log3(T_to[:3, :3] @ R0.T)
+            n = max(1, int(np.ceil(max(np.linalg.norm(p1 - p0) / step, np.linalg.norm(w) / 0.05))))
+            for s in np.linspace(1.0 / n, 1.0, n):
+                p_des = p0 + s * (p1 - p0)
+                R_des = _exp3_batch((s * w)[None])[0] @ R0
+                for _ in range(2):
+                    Tq = self.robot.fk(q, self.fid)
+                    e = np.concatenate([p_des - Tq[:3, 3], _log3(R_des @ Tq[:3, :3].T)])
+                    J = self.robot.jacobian(q)
+                    q = q + J.T @ np.linalg.solve(J @ J.T + lam2 * np.eye(6), e)
+                out.append(q.copy())
+            T_from = T_to
+        return np.array(out)
+
+    def wrist_after(self, q_start: np.ndarray, T_goal: np.ndarray) -> float:
+        """The wrist_3 angle (rad, unwrapped) at which :meth:`transfer` from ``q_start`` arrives at ``T_goal``.
+
+        The lines turn the tool by the shortest rotation, so the grasp yaw decides where wrist_3 ends (for a
+        tool pointing down, tool yaw ``= -q1 - q6 + const`` on one branch); see :meth:`coarse_transfer`.
+        """
+        return float(self.coarse_transfer(q_start, T_goal)[-1, -1])
 
     def pick_and_place(
         self, q_start: np.ndarray, T_pick: np.ndarray, T_place: np.ndarray, approach: float = 0.18
