@@ -59,6 +59,7 @@ def spawn_block(
     rotation: np.ndarray,
     color: Sequence[float] | None = None,
     friction: float = 0.8,
+    friction_anchor: bool = False,
 ) -> int:
     """Create a block as a pybullet multibody.
 
@@ -69,6 +70,7 @@ def spawn_block(
         rotation: (3, 3) world <- block rotation.
         color: RGBA (0..1); None: the class's default colour.
         friction: lateral friction coefficient.
+        friction_anchor: turn on pybullet's friction anchor (static-friction contacts kept where they started).
 
     Returns:
         the pybullet body id.
@@ -142,6 +144,7 @@ def spawn_block(
         spinningFriction=SPINNING_FRICTION,
         localInertiaDiagonal=np.diag(inertia).tolist(),
         collisionMargin=COLLISION_MARGIN,
+        frictionAnchor=int(bool(friction_anchor)),
         physicsClientId=client,
     )
     logger.debug("spawned %s as body %d at %s", cls.name, body, pos)

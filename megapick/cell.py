@@ -32,6 +32,10 @@ BLOCK_FRICTION = 0.8
 ARM_POSITION_GAIN = 0.3  # pybullet POSITION_CONTROL gains (tuned: tracking error ~0.01 rad at 3 rad/s)
 ARM_VELOCITY_GAIN = 1.0
 SETTLE_SPEED = 1e-3  # m/s (and rad/s): a block slower than this is at rest
+#: pybullet friction anchors on the finger pads and the blocks. Without them a held block creeps in the
+#: fingers while the arm moves fast (3-5 mm over one transfer on assignment 2): the contact points are
+#: regenerated every step and drift. An anchor keeps a static-friction contact where it started.
+FRICTION_ANCHORS = True
 COLORS = {
     "table": (0.72, 0.53, 0.34, 1.0),  # wood
     "ledge": (0.55, 0.56, 0.58, 1.0),  # grey electronics box
@@ -79,6 +83,7 @@ class Cell:
         time_step: physics step (s).
         camera: the RGB-D camera's spec (default: the ZED2 at the reference pose, table region).
         seed: seed of the camera noise.
+        friction_anchors: friction anchors on the pads and blocks (see ``FRICTION_ANCHORS``).
 
     Attributes:
         client: pybullet physics client id.
@@ -93,7 +98,13 @@ class Cell:
     """
 
     def __init__(
-        self, *, gui: bool = False, time_step: float = 1.0 / 240.0, camera: CameraSpec | None = None, seed: int = 0
+        self,
+        *,
+        gui: bool = False,
+        time_step: float = 1.0 / 240.0,
+        camera: CameraSpec | None = None,
+        seed: int = 0,
+        friction_anchors: bool = FRICTION_ANCHORS,
     ) -> None:
         if not 0 < time_step <= 0.01:
             raise MegapickError(f"time_step must be in (0, 0.01] s, got {time_step}")
@@ -112,6 +123,7 @@ class Cell:
             )
         self.time_step = float(time_step)
         self.sim_time = 0.0
+        self.friction_anchors = bool(friction_anchors)
         self.rng = np.random.default_rng(seed)
         c = self.client
         # the EGL plugin only sees visual shapes created after it loads: attach it first
@@ -148,7 +160,13 @@ class Cell:
             raise AssetError(f"{ROBOT_URDF.name} lacks joint/link {exc}") from exc
         self.arm_efforts = [self._efforts[j] for j in self.arm_joints]
         for j in self.finger_joints:
-            p.changeDynamics(self.robot, j, lateralFriction=PAD_FRICTION, physicsClientId=c)
+            p.changeDynamics(
+                self.robot,
+                j,
+                lateralFriction=PAD_FRICTION,
+                frictionAnchor=int(self.friction_anchors),
+                physicsClientId=c,
+            )
         self.gripper = Gripper(c, self.robot, *self.finger_joints)
         self.gripper.reset(0.07)
         self.reset_arm(np.asarray(workcell.HOME_Q))
@@ -167,6 +185,7 @@ class Cell:
         gui: bool = False,
         settle_steps: int = 300,
         camera: CameraSpec | None = None,
+        friction_anchors: bool = FRICTION_ANCHORS,
     ) -> Cell:
         """A cell with the scenario's camera and its blocks (``scenario.layout(seed)``), settled.
 
@@ -176,9 +195,15 @@ class Cell:
             gui: open the viewer.
             settle_steps: steps to let the blocks come to rest (at most; stops early when all rest).
             camera: a camera spec to use instead of ``scenario.camera``.
+            friction_anchors: see ``Cell``.
         """
         seed = scenario.seed if seed is None else int(seed)
-        cell = cls(gui=gui, camera=scenario.camera if camera is None else camera, seed=seed)
+        cell = cls(
+            gui=gui,
+            camera=scenario.camera if camera is None else camera,
+            seed=seed,
+            friction_anchors=friction_anchors,
+        )
         try:
             for placement in scenario.layout(seed):
                 cell.add_block(placement)
@@ -225,7 +250,9 @@ class Cell:
                 f"block {placement.id!r}: position (3,) and rotation (3, 3) needed, got {pos.shape}, {R.shape}"
             )
         color = tuple(placement.color) if getattr(placement, "color", None) is not None else (0.8, 0.2, 0.2, 1.0)
-        body = spawn_block(self.client, cls, pos, R, color=color, friction=BLOCK_FRICTION)
+        body = spawn_block(
+            self.client, cls, pos, R, color=color, friction=BLOCK_FRICTION, friction_anchor=self.friction_anchors
+        )
         self.blocks[placement.id] = CellBlock(placement.id, cls.name, body, placement)
         return body
 
@@ -305,6 +332,43 @@ class Cell:
                 rest = self.time_step - (_time.perf_counter() - t0)
                 if rest > 0:
                     _time.sleep(rest)
+
+    def pad_contact_bodies(self) -> list[int]:
+        """Bodies touching a finger link (pybullet body ids, sorted)."""
+        out: set[int] = set()
+        for j in self.finger_joints:
+            for cp in p.getContactPoints(bodyA=self.robot, linkIndexA=j, physicsClientId=self.client):
+                out.add(int(cp[2]))
+        out.discard(self.robot)
+        return sorted(out)
+
+    def refresh_pad_contacts(self, bodies: list[int] | None = None) -> list[int]:
+        """Drop the contact points Bullet keeps between the finger pads and ``bodies`` (default: all touching).
+
+        Bullet keeps a contact point from step to step (an anchored one as long as its friction stays in
+        the cone, the others until the bodies drift 20 mm apart) and never updates its world normal. When a
+        held block turns with the tool (a transfer yaws it by up to ~180 deg) the kept normals stay where
+        they were in the world, tilted or reversed in the block's frame, and opening the fingers then drags
+        the block with a pad (6 mm, and a block lifted with the retreat, on assignment 2 seed 6). Call this
+        before opening: one physics step with those pairs' collisions off empties their contact caches;
+        the next step makes fresh points with the current normals. The block falls freely for that one
+        step (0.1 mm) and the squeezing fingers close by about 0.4 mm onto it again.
+
+        Returns:
+            the bodies refreshed.
+        """
+        c = self.client
+        bodies = self.pad_contact_bodies() if bodies is None else [int(b) for b in bodies]
+        if not bodies:
+            return []
+        pairs = [(b, j) for b in bodies for j in self.finger_joints]
+        for b, j in pairs:
+            p.setCollisionFilterPair(self.robot, b, j, -1, 0, physicsClientId=c)
+        self.step()
+        for b, j in pairs:
+            p.setCollisionFilterPair(self.robot, b, j, -1, 1, physicsClientId=c)
+        self.step()
+        return bodies
 
     def settle(self, max_steps: int = 300, min_steps: int = 24) -> int:
         """Step until every block is at rest (or ``max_steps``); returns the steps taken."""

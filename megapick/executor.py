@@ -58,6 +58,7 @@ class ExecutorConfig:
         relax_force: finger force (N) held for ``relax_time`` (s) before opening at a release (0 s: open at once).
             Off by default: on assignment 2 (10 seeds) relaxing for 0.05 s left more blocks stuck to a pad
             (3 of 50 instead of 1 of 50).
+        refresh_contacts: drop the pads' cached contact points before opening (``Cell.refresh_pad_contacts``).
     """
 
     settle_time: float = 0.02
@@ -71,6 +72,7 @@ class ExecutorConfig:
     tracking_tolerance: float = 0.1
     relax_force: float = 2.0
     relax_time: float = 0.0
+    refresh_contacts: bool = True
 
 
 @dataclass(frozen=True)
@@ -267,14 +269,17 @@ class Executor:
         return StepResult(StepStatus.OK, dur, col, details={"width": self.cell.gripper.width()})
 
     def release(self, width: float) -> StepResult:
-        """Let go of a held block: relax the grip to ``config.relax_force`` for ``config.relax_time``, then open.
+        """Let go of a held block: refresh the pads' contacts, (optionally) relax the grip, then open.
 
-        Squeezed at full force, a pad can sink into the block's thin (1.2 mm) collision wall; opening then
-        drags the block along with that finger (5-6 mm seen) or lifts it with the retreat. Relaxing first
-        was meant to let the contact recover (measured: it does not help; off by default).
+        The contact points Bullet keeps between a pad and a block that turned in the hand have stale
+        normals (``Cell.refresh_pad_contacts``); opening over them dragged the block with a pad (5-6 mm) or
+        lifted it with the retreat. They are dropped first (two physics steps). Relaxing the grip before
+        opening (``config.relax_time``) does not help (measured; off by default).
         """
         t0 = self.cell.sim_time
         col = 0
+        if self.config.refresh_contacts:
+            self.cell.refresh_pad_contacts()
         if self.config.relax_time > 0:
             self.cell.gripper.close(self.config.relax_force)
             col += self.hold(self.config.relax_time)

@@ -41,8 +41,8 @@ class PipelineConfig:
     Attributes:
         max_retries: retries per block after a failed step (each from a fresh camera frame).
         max_tasks: safety bound on the number of tasks in one run (per block in the layout).
-        friction_anchors: turn on pybullet friction anchors for the finger pads and the blocks (see
-            ``_friction_anchors``).
+        friction_anchors: pybullet friction anchors on the finger pads and the blocks (the cell's setting,
+            ``megapick.cell.FRICTION_ANCHORS``).
         video_fps: frame rate of ``--video`` (frames per simulated second).
         video_size: (width, height) of the video (px, multiples of 16).
         executor: executor settings.
@@ -90,23 +90,6 @@ class _Attempt:
     motion_time: float = 0.0  # sim s from the start of the approach to the release (or to the failure)
     collisions: int = 0
     phases: dict[str, float] = field(default_factory=dict)
-
-
-def _friction_anchors(cell: Any) -> None:
-    """Turn on pybullet's friction anchors for the finger pads and the blocks.
-
-    Without them a held block creeps in the fingers while the arm moves fast (up to 3-5 mm over one
-    transfer, measured on assignment 2), although 2 x 20 N of grip with friction 0.8-1.0 holds far more
-    than the block's inertial load: the contact points drift from step to step. An anchor keeps a
-    static-friction contact where it started. (A physics setting of the cell, applied here until the cell
-    sets it itself.)
-    """
-    import pybullet as p
-
-    for j in getattr(cell, "finger_joints", ()):
-        p.changeDynamics(cell.robot, j, frictionAnchor=1, physicsClientId=cell.client)
-    for blk in cell.blocks.values():
-        p.changeDynamics(blk.body, -1, frictionAnchor=1, physicsClientId=cell.client)
 
 
 def _task_planner(scenario: Any) -> Any:
@@ -191,9 +174,7 @@ class _Run:
         self.out_dir = out_dir
         self.progress = progress
         self.config = config
-        self.cell = Cell.from_scenario(scenario, seed=self.seed, gui=gui)
-        if config.friction_anchors:
-            _friction_anchors(self.cell)
+        self.cell = Cell.from_scenario(scenario, seed=self.seed, gui=gui, friction_anchors=config.friction_anchors)
         self.video = None
         try:
             if video:

@@ -206,3 +206,11 @@ def test_gui_without_a_display_is_an_error(monkeypatch):
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     with pytest.raises(MegapickError, match="display"):
         Cell(gui=True)
+
+
+def test_refresh_pad_contacts_without_a_touching_body_does_nothing(cell):
+    t0 = cell.sim_time
+    assert cell.pad_contact_bodies() == []
+    assert cell.refresh_pad_contacts() == []
+    assert cell.sim_time == t0
+    assert cell.friction_anchors  # the cell's default (see megapick.cell.FRICTION_ANCHORS)

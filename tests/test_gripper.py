@@ -154,3 +154,86 @@ def test_bad_gripper_commands_are_errors():
             cell.gripper.close(-1.0)
     finally:
         cell.close()
+
+
+def pad_normal_error(cell: Cell, block_id: str) -> float:
+    """Worst angle (rad) between a pad contact's normal and the block's x axis (the pads press the +-x walls)."""
+    body = cell.blocks[block_id].body
+    _, R = cell.block_pose(block_id)
+    worst = 0.0
+    for j in cell.finger_joints:
+        for cp in cell.contacts(cell.robot, body):
+            if cp[3] == j:
+                n = R.T @ np.asarray(cp[7])
+                worst = max(worst, float(np.arccos(np.clip(abs(n[0]), 0.0, 1.0))))
+    return worst
+
+
+def turn_and_release(robot: RobotModel, cls_name: str, yaw: float, refresh: bool = True) -> dict[str, float]:
+    """Grasp (20 N) -> lift 2 cm -> turn the tool by ``yaw`` about its axis -> lower -> open -> retreat 5 cm.
+
+    Returns the worst pad-normal error before and after (``refresh``) ``Cell.refresh_pad_contacts`` (rad),
+    the block's horizontal drag while opening and its height above the table after the retreat (m).
+    """
+    cell = Cell()
+    try:
+        dt = cell.time_step
+        cls = CATALOG[cls_name]
+        q_grasp = dls_ik(robot, np.asarray(workcell.HOME_Q), pose([*BLOCK_XY, GRASP_Z]))
+        cell.reset_arm(q_grasp)
+        cell.gripper.reset(cls.size[0] + 0.012)
+        placement = SimpleNamespace(
+            id="b", cls=cls_name, position=np.array([*BLOCK_XY, TABLE_Z]), rotation=np.eye(3), color=(0.9, 0.2, 0.2, 1)
+        )
+        cell.add_block(placement)
+        cell.settle(240)
+        cell.gripper.close(20.0)
+        assert cell.wait_gripper(1.5).ok
+
+        def follow(qs: np.ndarray, qd: np.ndarray) -> None:
+            for qk, qdk in zip(qs, qd, strict=True):
+                cell.command_arm(qk, qdk)
+                cell.step()
+
+        qs, qd = lift_path(robot, q_grasp, 0.02, 0.4, dt)
+        follow(qs, qd)
+        n = round(1.0 / dt)  # the last joint turns the tool about its axis (min-jerk, 1 s)
+        s = np.arange(1, n + 1) / n
+        h = 10 * s**3 - 15 * s**4 + 6 * s**5
+        turn = np.tile(qs[-1], (n, 1))
+        turn[:, 5] += yaw * h
+        follow(turn, np.gradient(turn, dt, axis=0))
+        down, down_d = lift_path(robot, turn[-1], -0.019, 0.4, dt)  # back to 1 mm above the table
+        follow(down, down_d)
+        out = {"normal_before": pad_normal_error(cell, "b")}
+        if refresh:
+            assert cell.refresh_pad_contacts() == [cell.blocks["b"].body]
+        out["normal_after"] = pad_normal_error(cell, "b")
+        xy0 = cell.block_pose("b")[0][:2].copy()
+        cell.gripper.open(cls.size[0] + 0.012)
+        for _ in range(round(0.3 / dt)):
+            cell.command_arm(down[-1], np.zeros(6))
+            cell.step()
+        out["drag"] = float(np.linalg.norm(cell.block_pose("b")[0][:2] - xy0))
+        up, up_d = lift_path(robot, down[-1], 0.05, 0.5, dt)
+        follow(up, up_d)
+        cell.settle(120)
+        out["height"] = float(cell.block_pose("b")[0][2] - TABLE_Z)
+        return out
+    finally:
+        cell.close()
+
+
+@pytest.mark.parametrize("cls_name", ["X2-Y2-Z2-FILLET", "X1-Y2-Z2"])
+def test_block_turned_in_the_hand_is_released_where_it_is(robot, cls_name):
+    r = turn_and_release(robot, cls_name, 2.5)
+    assert r["normal_after"] < np.radians(5), f"pad normals {np.degrees(r['normal_after']):.1f} deg off the wall"
+    assert r["drag"] < 0.0005, f"opening dragged the block {r['drag'] * 1000:.2f} mm"
+    assert abs(r["height"]) < 0.002, f"the block is {r['height'] * 1000:.1f} mm above the table after the retreat"
+
+
+def test_without_the_refresh_turned_contacts_are_stale_and_drag_the_block(robot):
+    """The case ``Cell.refresh_pad_contacts`` exists for (measured: normals ~70 deg off, 1.1 mm drag)."""
+    r = turn_and_release(robot, "X1-Y2-Z2", 2.5, refresh=False)
+    assert r["normal_before"] > np.radians(20)
+    assert r["drag"] > 0.0005, f"drag {r['drag'] * 1000:.2f} mm"
