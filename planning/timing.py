@@ -92,6 +92,7 @@ class TimingResult:
         reason: explanation when not OK.
         attempts: TOPP-RA runs made.
         scale: the smaller of the velocity and acceleration scale factors finally used.
+        check_time: part of ``compute_time`` spent re-checking collisions on the timed path (s).
     """
 
     status: TimingStatus
@@ -102,6 +103,7 @@ class TimingResult:
     reason: str = ""
     attempts: int = 1
     scale: float = 1.0
+    check_time: float = 0.0
 
     @property
     def ok(self) -> bool:
@@ -226,18 +228,28 @@ def retime(
     if checker is None or not res.ok:
         return res
     step = densify
+    check_time = 0.0
     for _ in range(3):
+        tc = time.perf_counter()
         _, q, _, _ = res.trajectory.sample_uniform(1000.0)
-        check = checker.check_path(q, 0.01)
+        # keep the 1 kHz samples where some joint has moved 0.01 rad since the last kept one; check_path
+        # interpolates between kept samples at <= 0.01 rad, so no state of the timed path is skipped by more
+        cum = np.concatenate([[0.0], np.cumsum(np.max(np.abs(np.diff(q, axis=0)), axis=1))])
+        keep = np.concatenate([[True], np.diff(np.floor(cum / 0.01)) > 0])
+        keep[-1] = True
+        check = checker.check_path(q[keep], 0.01)
+        check_time += time.perf_counter() - tc
         if check.ok:
-            return replace(res, compute_time=time.perf_counter() - t0)
+            return replace(res, compute_time=time.perf_counter() - t0, check_time=check_time)
         bad = f"timed path collides ({check.pairs}) near sample {check.first_bad_index} with knots every {step} rad"
         step /= 2
         again = _retime(path, limits, step, grid_points, tolerance, deviation_tolerance, max_retries)
         if not again.ok:
             break
         res = again
-    return replace(res, status=TimingStatus.FAILED, compute_time=time.perf_counter() - t0, reason=bad)
+    return replace(
+        res, status=TimingStatus.FAILED, compute_time=time.perf_counter() - t0, reason=bad, check_time=check_time
+    )
 
 
 def _retime(

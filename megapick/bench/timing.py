@@ -68,7 +68,8 @@ def run(args: argparse.Namespace) -> int:
                     {
                         "problem": p.name,
                         "status": res.status.value,
-                        "compute_ms": res.compute_time * 1e3,
+                        "compute_ms": (res.compute_time - res.check_time) * 1e3,
+                        "check_ms": res.check_time * 1e3,
                         "duration_s": res.duration,
                         "violation": res.max_violation,
                         "deviation": res.max_deviation,
@@ -80,6 +81,7 @@ def run(args: argparse.Namespace) -> int:
             bar.advance(task)
     ok = [r for r in rows if r["status"] == "ok"]
     med, p95, mx = _q([r["compute_ms"] for r in rows]) if rows else (float("nan"),) * 3
+    cmed, cp95, _ = _q([r["check_ms"] for r in rows]) if rows else (float("nan"),) * 3
     rng = np.random.default_rng(args.seed)
     rk = []
     for _ in range(args.ruckig):
@@ -94,6 +96,8 @@ def run(args: argparse.Namespace) -> int:
         "median_ms": med,
         "p95_ms": p95,
         "max_ms": mx,
+        "check_median_ms": cmed,
+        "check_p95_ms": cp95,
         "max_deviation": max((r["deviation"] for r in rows), default=float("nan")),
         "duration_median_s": float(np.median([r["duration_s"] for r in ok])) if ok else float("nan"),
         "timed_collision_failures": sum(not r["timed_collision_free"] for r in rows),
@@ -118,6 +122,8 @@ def run(args: argparse.Namespace) -> int:
             ["compute ms median", med],
             ["compute ms p95", p95],
             ["compute ms max", mx],
+            ["timed-path collision check ms median", cmed],
+            ["timed-path collision check ms p95", cp95],
             ["duration s median", out["duration_median_s"]],
             ["worst violation (fraction)", out["max_violation"]],
             ["worst deviation (rad)", out["max_deviation"]],
