@@ -69,6 +69,9 @@ class MotionConfig:
         line_tolerance: when the IK cannot follow a straight line (near the reach limit), a joint interpolation
             whose tool stays within this distance of the line (m) replaces it.
         block_padding: the other blocks' bounding boxes are grown by this on every side in the planning world (m).
+        static_padding: the ledge and the wall are grown by this on every side in the planning world (m): the arm
+            tracks its trajectory within ~1 mm, and a path planned to graze the wall touched it (assignment 2,
+            seed 14). The table is not padded: the fingertips stop 3 mm above it at a grasp.
         check_resolution: joint-space resolution of path and timed-trajectory re-checks (rad).
         recheck_rate: rate at which timed trajectories are sampled for the re-check (Hz).
         target_keepout: blocks within this xy distance of the target are the stack below it, left out of the
@@ -96,6 +99,7 @@ class MotionConfig:
     line_sigma_margin: float = 0.01
     line_tolerance: float = 0.002
     block_padding: float = 0.003
+    static_padding: float = 0.01
     check_resolution: float = 0.01
     recheck_rate: float = 100.0
     target_keepout: float = 0.03
@@ -258,15 +262,22 @@ class Scene:
         blocks: detected blocks (obstacles unless excluded per query).
         models: arm models per finger opening.
         padding: growth of the blocks' boxes (m).
+        static_padding: growth of every static box but the table (m).
     """
 
     def __init__(
-        self, static_boxes: Sequence[Any], blocks: Sequence[DetectedBlock], models: ArmModels, padding: float = 0.003
+        self,
+        static_boxes: Sequence[Any],
+        blocks: Sequence[DetectedBlock],
+        models: ArmModels,
+        padding: float = 0.003,
+        static_padding: float = 0.0,
     ) -> None:
         self.static_boxes = tuple(static_boxes)
         self.blocks = list(blocks)
         self.models = models
         self.padding = float(padding)
+        self.static_padding = float(static_padding)
 
     def world(self, exclude: Sequence[DetectedBlock] = ()) -> Any:
         """A ``CollisionWorld`` with the static boxes and every block not in ``exclude`` (compared by identity)."""
@@ -274,7 +285,8 @@ class Scene:
 
         w = CollisionWorld()
         for b in self.static_boxes:
-            w.add_box(b.name, tuple(b.size), pose(np.eye(3), b.center))
+            grow = 0.0 if b.name == "table" else 2 * self.static_padding
+            w.add_box(b.name, tuple(np.asarray(b.size, dtype=float) + grow), pose(np.eye(3), b.center))
         ex = {id(b) for b in exclude}
         for i, b in enumerate(self.blocks):
             if id(b) in ex:
@@ -690,7 +702,9 @@ class MotionPlanner:
         timings: dict[str, float] = {}
         q_start = np.asarray(q_start, dtype=float)
         target = np.asarray(target, dtype=float)
-        scene = Scene(self.static_boxes, [block, *others], self.models, self.config.block_padding)
+        scene = Scene(
+            self.static_boxes, [block, *others], self.models, self.config.block_padding, self.config.static_padding
+        )
         sampling = self._baseline is None
 
         def fail(status: MotionStatus, reason: str, grasp: GraspChoice | None = None) -> MotionPlan:
