@@ -207,5 +207,5 @@ def test_block_perception_bad_weights(tmp_path: Path) -> None:
         BlockPerception({"X1-Y1-Z2": (0.031, 0.031, 0.057)}, tmp_path / "missing.pt")
 
 
-RECALL_FLOOR = 0.65  # bench (seed 9001, 20 frames): recall 0.70; these 5 frames: 0.83
-CLASS_FLOOR = 0.70  # bench: class accuracy 0.76 (any pose); these frames: 0.79
+RECALL_FLOOR = 0.68  # bench (seed 9001, 20 frames): recall 0.76
+CLASS_FLOOR = 0.72  # bench: class accuracy 0.79 (any pose)
