@@ -18,4 +18,14 @@ ARM_JOINTS = (
 FINGER_JOINTS = ("left_finger_joint", "right_finger_joint")
 TCP_FRAME = "tcp"
 
-__all__ = ["ARM_JOINTS", "ASSETS", "FINGER_JOINTS", "ROBOT_SRDF", "ROBOT_URDF", "TCP_FRAME", "AssetError", "MegapickError", "ScenarioError"]
+__all__ = [
+    "ARM_JOINTS",
+    "ASSETS",
+    "FINGER_JOINTS",
+    "ROBOT_SRDF",
+    "ROBOT_URDF",
+    "TCP_FRAME",
+    "AssetError",
+    "MegapickError",
+    "ScenarioError",
+]

@@ -31,15 +31,14 @@ COMMANDS = {
 def _user_errors() -> tuple[type[BaseException], ...]:
     errors: list[type[BaseException]] = [MegapickError]
     for mod, name in (("planning.errors", "PlanningError"), ("perception.errors", "PerceptionError")):
-        try:
-            errors.append(getattr(importlib.import_module(mod), name))
-        except ImportError:  # pragma: no cover - the packages ship together
-            pass
+        errors.append(getattr(importlib.import_module(mod), name))
     return tuple(errors)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="megapick", description="Vision-guided pick-and-place with a UR5 in pybullet.")
+    parser = argparse.ArgumentParser(
+        prog="megapick", description="Vision-guided pick-and-place with a UR5 in pybullet."
+    )
     parser.add_argument("--debug", action="store_true", help="show tracebacks and debug logs")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, module in COMMANDS.items():
@@ -56,7 +55,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.DEBUG if args.debug else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    logging.basicConfig(
+        level=logging.DEBUG if args.debug else logging.WARNING, format="%(levelname)s %(name)s: %(message)s"
+    )
     if not getattr(args, "_run", None):
         parser.print_help()
         return 2

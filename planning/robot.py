@@ -93,7 +93,9 @@ class RobotModel:
         full_geom = None
         if load_geometry:
             try:
-                full_geom = pin.buildGeomFromUrdf(full, str(self.urdf_path), pin.GeometryType.COLLISION, package_dirs=dirs)
+                full_geom = pin.buildGeomFromUrdf(
+                    full, str(self.urdf_path), pin.GeometryType.COLLISION, package_dirs=dirs
+                )
             except (RuntimeError, ValueError) as exc:
                 raise PlanningError(f"{self.urdf_path}: collision geometry could not be loaded ({exc})") from exc
 
@@ -146,7 +148,9 @@ class RobotModel:
         self.tool_frame_id = self.frame_id(tool_frame)
         state = self.srdf.states.get("home")
         self.home = (
-            np.array([state.get(j, 0.0) for j in self.joint_names]) if state else np.clip(np.zeros(self.n), self.lower, self.upper)
+            np.array([state.get(j, 0.0) for j in self.joint_names])
+            if state
+            else np.clip(np.zeros(self.n), self.lower, self.upper)
         )
         log.debug("loaded %s: %d arm joints, tool frame %s", self.urdf_path.name, self.n, tool_frame)
 
@@ -174,7 +178,7 @@ class RobotModel:
         return pin.updateFramePlacement(self.model, self.data, fid).homogeneous.copy()
 
     def jacobian(self, q, frame: str | int | None = None) -> np.ndarray:
-        """Geometric Jacobian (6, n), rows [linear; angular], expressed in the world-aligned frame at the frame origin."""
+        """Geometric Jacobian (6, n), rows [linear; angular], in the world-aligned frame at the frame origin."""
         q = self._q(q)
         fid = self.tool_frame_id if frame is None else (frame if isinstance(frame, int) else self.frame_id(frame))
         return pin.computeFrameJacobian(self.model, self.data, q, fid, pin.LOCAL_WORLD_ALIGNED).copy()

@@ -76,10 +76,8 @@ def _inertial(mass: float, size: float = 0.05) -> str:
 
 
 def _geom(kind: str, dims: tuple[float, ...], xyz, rpy, color: str, name: str) -> str:
-    if kind == "cyl":
-        g = f'<cylinder radius="{dims[0]:.6g}" length="{dims[1]:.6g}"/>'
-    else:
-        g = f'<box size="{_f(*dims)}"/>'
+    cylinder = f'<cylinder radius="{dims[0]:.6g}" length="{dims[1]:.6g}"/>' if kind == "cyl" else ""
+    g = cylinder or f'<box size="{_f(*dims)}"/>'
     o = f'<origin xyz="{_f(*xyz)}" rpy="{_f(*rpy)}"/>'
     return (
         f'    <visual name="{name}">{o}<geometry>{g}</geometry>'
@@ -165,11 +163,25 @@ def build() -> str:
         out.append(_inertial(0.05, 0.03))
         body_y = sign * (PAD_THICK + FINGER_THICK / 2)
         out.append(
-            _geom("box", (FINGER_WIDTH, FINGER_THICK, FINGER_LEN), (0, body_y, FINGER_LEN / 2), (0, 0, 0), UR_GREY, f"{side}_finger_body")
+            _geom(
+                "box",
+                (FINGER_WIDTH, FINGER_THICK, FINGER_LEN),
+                (0, body_y, FINGER_LEN / 2),
+                (0, 0, 0),
+                UR_GREY,
+                f"{side}_finger_body",
+            )
         )
         pad_y = sign * PAD_THICK / 2
         out.append(
-            _geom("box", (FINGER_WIDTH, PAD_THICK, PAD_LEN), (0, pad_y, FINGER_LEN - PAD_LEN / 2), (0, 0, 0), PAD, f"{side}_pad")
+            _geom(
+                "box",
+                (FINGER_WIDTH, PAD_THICK, PAD_LEN),
+                (0, pad_y, FINGER_LEN - PAD_LEN / 2),
+                (0, 0, 0),
+                PAD,
+                f"{side}_pad",
+            )
         )
         out.append("  </link>\n")
         out.append(
@@ -210,7 +222,10 @@ def build_srdf() -> str:
     for j in JOINTS:
         out.append(f'    <joint name="{j}"/>\n')
     out.append("  </group>\n")
-    out.append('  <group name="gripper">\n    <joint name="left_finger_joint"/>\n    <joint name="right_finger_joint"/>\n  </group>\n')
+    out.append(
+        '  <group name="gripper">\n'
+        '    <joint name="left_finger_joint"/>\n    <joint name="right_finger_joint"/>\n  </group>\n'
+    )
     out.append('  <end_effector name="gripper" parent_link="tool0" group="gripper"/>\n')
     out.append('  <group_state name="home" group="arm">\n')
     for j, v in zip(JOINTS, (-0.32, -0.78, -2.56, -1.63, -1.57, 3.49), strict=True):
