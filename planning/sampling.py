@@ -158,6 +158,19 @@ def _seed_ompl(seed: int) -> None:
     _OMPL_SEED.append(seed)
 
 
+def _match_ompl_log_level() -> None:
+    """OMPL prints to the console itself: its DEBUG/INFO chatter is shown only when this module's logger shows DEBUG.
+
+    A level set by the caller that is already quieter than WARN (e.g. ``LOG_ERROR`` in the benchmarks) is kept.
+    """
+    from ompl import util as ou
+
+    if log.isEnabledFor(logging.DEBUG):
+        ou.setLogLevel(ou.LOG_INFO)
+    elif ou.getLogLevel().value < ou.LOG_WARN.value:
+        ou.setLogLevel(ou.LOG_WARN)
+
+
 def path_length(path: np.ndarray) -> float:
     """Sum of L2 norms of consecutive differences of a (k, n) path (rad)."""
     path = np.asarray(path, dtype=float)
@@ -343,6 +356,8 @@ class SamplingPlanner:
         """Run OMPL; returns (path or None, solve seconds, reason, simplifier closure state)."""
         from ompl import base as ob
         from ompl import geometric as og
+
+        _match_ompl_log_level()
 
         n = self.robot.n
         space = ob.RealVectorStateSpace(n)
