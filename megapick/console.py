@@ -20,12 +20,25 @@ def print_error(message: str) -> None:
 
 
 def print_table(title: str, columns: Sequence[str], rows: Iterable[Sequence[object]]) -> None:
+    rows = [list(r) for r in rows]
     table = Table(title=title, title_justify="left")
     for i, c in enumerate(columns):
-        table.add_column(c, justify="left" if i == 0 else "right")
+        numeric = i > 0 and all(_numeric(r[i]) for r in rows if i < len(r))
+        table.add_column(c, justify="right" if numeric else "left")
     for r in rows:
         table.add_row(*[_fmt(v) for v in r])
     console.print(table)
+
+
+def _numeric(v: object) -> bool:
+    """A cell that reads as a number (or is blank): such columns are right-aligned."""
+    if v is None or isinstance(v, int | float) or str(v).strip() in ("", "-", "n/a"):
+        return True
+    try:
+        float(str(v).replace("%", "").replace(",", "").strip())
+    except ValueError:
+        return False
+    return True
 
 
 def _fmt(v: object) -> str:
