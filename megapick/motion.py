@@ -415,18 +415,7 @@ class MotionPlanner:
         """A straight tool line of seed-linear, at the seed's near speed."""
         t0 = time.perf_counter()
         res = self._baseline.move_linear(q_start, T_goal, self.config.seed_near_speed)
-        if not _ok(res):
-            return None, f"{name}: seed straight line failed: {res.reason}"
-        traj = res.trajectory
-        _, q, _, _ = traj.sample_uniform(50.0)
-        return Segment(
-            name,
-            traj,
-            holding=holding,
-            planning_s=time.perf_counter() - t0,
-            path_length=path_length(q),
-            min_sigma=self._sigma_along(q),
-        ), ""
+        return self._seed_segment(name, "seed straight line", res, holding, t0)
 
     def _free(
         self, name: str, q_start: np.ndarray, q_goal: np.ndarray | None, T_goal: np.ndarray, holding: bool, checker: Any
@@ -434,13 +423,16 @@ class MotionPlanner:
         """A free move of seed-linear: the seed's transfer via the checkpoint on the goal's side."""
         t0 = time.perf_counter()
         res = self._baseline.transfer(q_start, T_goal)
+        return self._seed_segment(name, "seed transfer", res, holding, t0)
+
+    def _seed_segment(self, name: str, what: str, res: Any, holding: bool, t0: float) -> tuple[Segment | None, str]:
+        """The ``Segment`` of a seed-linear result (planning time counted from ``t0``), or the failure reason."""
         if not _ok(res):
-            return None, f"{name}: seed transfer failed: {res.reason}"
-        traj = res.trajectory
-        _, q, _, _ = traj.sample_uniform(50.0)
+            return None, f"{name}: {what} failed: {res.reason}"
+        _, q, _, _ = res.trajectory.sample_uniform(50.0)
         return Segment(
             name,
-            traj,
+            res.trajectory,
             holding=holding,
             planning_s=time.perf_counter() - t0,
             path_length=path_length(q),
