@@ -43,7 +43,10 @@ def test_rrtconnect_goes_around_the_wall(robot: RobotModel, wall_problem) -> Non
     assert np.allclose(res.path[0], Q_START) and np.allclose(res.path[-1], Q_GOAL)
     check = ck.check_path(res.path, resolution=0.01)
     assert check.ok, check
-    assert res.length <= res.raw_length + 1e-9
+    if res.repaired == 0:
+        # simplification never lengthens a path; a segment re-planned at the fine resolution (the raw path failed
+        # the dense re-check there) may, so the comparison only holds for unrepaired paths
+        assert res.length <= res.raw_length + 1e-9
     assert res.length == pytest.approx(path_length(res.path))
     assert res.checks > 0
 
