@@ -4,14 +4,25 @@
 
 1. the geometric path (k, n) is densified (linear interpolation, L-inf steps <= ``densify`` rad) so that the
    cubic spline TOPP-RA interpolates stays close to the collision-checked straight segments;
-2. TOPP-RA (``ParametrizeConstAccel``) under per-joint velocity and acceleration limits on a grid of
-   grid (default: every spline knot and every knot-interval midpoint, at most 3000 points; the default grid
-   of TOPP-RA overshoots the acceleration limit by up to 25 %);
+2. TOPP-RA (``ParametrizeConstAccel``, interpolation discretisation) under per-joint velocity and acceleration
+   limits. Between its grid points the joint acceleration of a piece of the spline is a quadratic in the path
+   parameter whose bulge grows with the change of the path's curvature over the grid interval, so each knot
+   interval is cut into ``m`` grid intervals with ``ds * |dq''| / |q'| / m^2 <= grid_tolerance`` (dimensionless;
+   few points on straight stretches, up to 16 per knot interval at corners). With the default 0.01 the 1 kHz
+   acceleration stays within 1 % of the limit on the first run (MBM paths: 0.9 % worst, 0.3 % median); the
+   former grid (every knot and knot midpoint, ``grid_tolerance=None``) overshot by 16 % median, 45 % worst;
 3. the result is sampled at 1 kHz: the worst velocity/acceleration excess over the limits (as a fraction of
-   the limit) and the largest distance (rad, L2) of the timed configurations from the piecewise-linear path
-   are measured. If the excess is above ``tolerance`` the limits are scaled down by the measured excess and
-   the computation repeated (at most ``max_retries`` times). A trajectory is returned with status OK only
-   once verified; otherwise the status says why.
+   the limit) and the largest distance (rad, L2) of the timed path from the piecewise-linear path are
+   measured. A small excess (<= ``time_scaling_max``) is removed by slowing the whole trajectory uniformly
+   (time x k scales velocities by 1/k and accelerations by 1/k^2 exactly), a larger one by scaling the limits
+   down and running TOPP-RA again (at most ``max_retries`` times); either way the final trajectory is
+   sampled at 1 kHz again. A trajectory is returned with status OK only once verified; otherwise the status
+   says why;
+4. with a ``checker`` the timed path is collision-checked (states <= 0.01 rad apart). When it collides, the
+   piecewise-linear path around that place is re-checked at 0.001 rad: if the geometric path itself collides
+   there (it was checked only every 0.01 rad) the result is FAILED at once with that reason (retiming cannot
+   fix a path that grazes an obstacle); otherwise the path is re-timed with knots twice as dense (at most
+   twice) so that the spline hugs the checked segments more tightly.
 
 Trajectories start and end at rest. ``point_to_point`` uses Ruckig (jerk-limited, state to state; the offline
 edition cannot do intermediate waypoints).
@@ -21,13 +32,14 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from enum import Enum
+from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
 from planning.collision import CollisionChecker
-from planning.collision import densify as densify_path
 from planning.errors import PlanningError
 from planning.trajectory import RuckigTrajectory, ToppraTrajectory, Trajectory
 
@@ -93,6 +105,9 @@ class TimingResult:
         attempts: TOPP-RA runs made.
         scale: the smaller of the velocity and acceleration scale factors finally used.
         check_time: part of ``compute_time`` spent re-checking collisions on the timed path (s).
+        time_scale: uniform time scaling k applied to TOPP-RA's result to remove a small overshoot (1: none).
+        phases: wall time (s) by phase: ``prepare`` (densify, spline, grid, deviation), ``toppra`` (all runs),
+            ``verify`` (1 kHz limit checks), ``check`` (collision re-check, with a checker).
     """
 
     status: TimingStatus
@@ -104,6 +119,8 @@ class TimingResult:
     attempts: int = 1
     scale: float = 1.0
     check_time: float = 0.0
+    time_scale: float = 1.0
+    phases: dict[str, float] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -155,26 +172,72 @@ def deviation(q: np.ndarray, path: np.ndarray, chunk: int = 2048) -> float:
     return worst
 
 
-def _toppra(waypoints: np.ndarray, limits: Limits, grid_points: int | None):
-    import toppra as ta
-    import toppra.algorithm as algo
+GRID_MAX_SUBDIVISION = 16
+"""Most grid intervals per knot interval of the spline."""
+GRID_MAX_POINTS = 6000
+"""Largest TOPP-RA grid (its solve time grows linearly with the grid)."""
+
+
+def _densify(path: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
+    """Vectorised linear densification, same output as ``planning.collision.densify``: states (m, n) with
+    every waypoint and L-inf steps <= ``step`` rad, and for each state the index of its path segment."""
+    d = np.diff(path, axis=0)
+    m = np.maximum(1, np.ceil(np.max(np.abs(d), axis=1) / step - 1e-12).astype(int))
+    seg = np.repeat(np.arange(d.shape[0]), m)
+    frac = (np.arange(seg.shape[0]) - np.repeat(np.cumsum(m) - m, m) + 1) / np.repeat(m, m)
+    states = np.vstack([path[:1], path[seg] + frac[:, None] * d[seg]])
+    return states, np.concatenate([[0], seg])
+
+
+@lru_cache(maxsize=16)
+def _constraints(velocity: tuple[float, ...], acceleration: tuple[float, ...]) -> tuple[Any, Any]:
+    """TOPP-RA's joint velocity and acceleration constraints (stateless; building them formats the limit
+    arrays into strings, ~1 ms, so they are cached per limit set)."""
     import toppra.constraint as constraint
+
+    return (
+        constraint.JointVelocityConstraint(np.array(velocity)),
+        constraint.JointAccelerationConstraint(np.array(acceleration)),
+    )
+
+
+def _grid(spline: Any, s: np.ndarray, grid_tolerance: float | None, grid_points: int | None) -> np.ndarray:
+    """TOPP-RA grid over the knots ``s`` (k,) of ``spline`` (see the module docstring)."""
+    if grid_points is not None:
+        return np.linspace(0.0, 1.0, grid_points)
+    if grid_tolerance is None:
+        # the former default: every knot and every knot-interval midpoint
+        grid = np.unique(np.concatenate([s, (s[1:] + s[:-1]) / 2]))
+        return grid if grid.shape[0] <= 3000 else np.linspace(0.0, 1.0, 3000)
+    d1 = np.abs(np.asarray(spline(s, 1), dtype=float).reshape(s.shape[0], -1))
+    d2 = np.asarray(spline(s, 2), dtype=float).reshape(s.shape[0], -1)
+    ds = np.diff(s)
+    speed = np.maximum(np.maximum(np.max(d1[:-1], axis=1), np.max(d1[1:], axis=1)), 1e-12)
+    bulge = ds * np.max(np.abs(np.diff(d2, axis=0)), axis=1) / speed
+    m = np.clip(np.ceil(np.sqrt(bulge / grid_tolerance)), 1, GRID_MAX_SUBDIVISION).astype(int)
+    if m.sum() > GRID_MAX_POINTS:
+        m = np.maximum(1, (m * (GRID_MAX_POINTS / m.sum())).astype(int))
+    start = np.repeat(np.arange(ds.shape[0]), m)
+    sub = np.arange(start.shape[0]) - np.repeat(np.cumsum(m) - m, m)
+    return np.concatenate([s[start] + ds[start] * sub / m[start], [1.0]])
+
+
+def _spline(waypoints: np.ndarray) -> tuple[Any, np.ndarray]:
+    """Cubic spline through ``waypoints`` (k, n) over the normalised polyline length s in [0, 1]."""
+    import toppra as ta
 
     seg = np.linalg.norm(np.diff(waypoints, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(seg)])
     s = s / s[-1]
-    spline = ta.SplineInterpolator(s, waypoints)
-    vel = constraint.JointVelocityConstraint(limits.velocity)
-    acc = constraint.JointAccelerationConstraint(limits.acceleration)
-    if grid_points is None:
-        # every knot and every knot-interval midpoint (the spline's curvature changes at the knots)
-        grid = np.unique(np.concatenate([s, (s[1:] + s[:-1]) / 2]))
-        if grid.shape[0] > 3000:
-            grid = np.linspace(0.0, 1.0, 3000)
-    else:
-        grid = np.linspace(0.0, 1.0, grid_points)
+    return ta.SplineInterpolator(s, waypoints), s
+
+
+def _toppra(spline: Any, grid: np.ndarray, limits: Limits) -> Any:
+    import toppra.algorithm as algo
+
+    vel, acc = _constraints(tuple(limits.velocity.tolist()), tuple(limits.acceleration.tolist()))
     instance = algo.TOPPRA([vel, acc], spline, gridpoints=grid, parametrizer="ParametrizeConstAccel")
-    return instance.compute_trajectory(0.0, 0.0), spline, s
+    return instance.compute_trajectory(0.0, 0.0)
 
 
 def _spline_deviation(spline, s: np.ndarray, seg_of_knot: np.ndarray, path: np.ndarray, per_interval: int = 8) -> float:
@@ -197,15 +260,36 @@ def _spline_deviation(spline, s: np.ndarray, seg_of_knot: np.ndarray, path: np.n
     return float(np.max(best))
 
 
+def _nearest_segment(path: np.ndarray, q: np.ndarray) -> int:
+    """Index i of the segment path[i] -> path[i+1] closest (L2) to the state ``q`` (n,)."""
+    a = path[:-1]
+    d = path[1:] - a
+    t = np.clip(np.einsum("ij,ij->i", q - a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-18), 0.0, 1.0)
+    return int(np.argmin(np.linalg.norm(q - (a + t[:, None] * d), axis=1)))
+
+
+def _timed_states(trajectory: Trajectory, step: float = 0.01) -> np.ndarray:
+    """The 1 kHz samples of ``trajectory`` thinned to those where some joint has moved ``step`` rad since the
+    last kept one (first and last kept); ``check_path`` interpolates between kept samples at <= ``step``, so
+    no state of the timed path is skipped by more than that."""
+    _, q, _, _ = trajectory.sample_uniform(1000.0)
+    cum = np.concatenate([[0.0], np.cumsum(np.max(np.abs(np.diff(q, axis=0)), axis=1))])
+    keep = np.concatenate([[True], np.diff(np.floor(cum / step)) > 0])
+    keep[-1] = True
+    return q[keep]
+
+
 def retime(
     path: np.ndarray,
     limits: Limits,
     *,
     densify: float = 0.05,
     grid_points: int | None = None,
+    grid_tolerance: float | None = 0.01,
     tolerance: float = 0.01,
     deviation_tolerance: float = 0.02,
     max_retries: int = 4,
+    time_scaling_max: float = 0.05,
     checker: CollisionChecker | None = None,
 ) -> TimingResult:
     """Time-optimal retiming of a joint path with TOPP-RA, verified at 1 kHz.
@@ -214,42 +298,93 @@ def retime(
         path: (k, n) geometric path (rad), k >= 2; consecutive duplicates are dropped.
         limits: per-joint velocity/acceleration limits.
         densify: largest joint step (rad, L-inf) between spline knots.
-        grid_points: TOPP-RA grid size (uniform in s); default knots + midpoints (at most 3000).
+        grid_points: TOPP-RA grid size (uniform in s); default None: the curvature-adaptive grid.
+        grid_tolerance: aimed-at relative acceleration bulge between grid points (dimensionless, see the module
+            docstring); None gives the former grid of every knot and knot midpoint (at most 3000 points).
         tolerance: allowed limit excess (fraction of the limit) at 1 kHz.
         deviation_tolerance: allowed distance (rad) of the timed path from the polyline.
-        max_retries: limit rescalings after a violation (velocity and acceleration limits are scaled
-            separately, each by the excess measured on it).
-        checker: when given, the timed trajectory sampled at 1 kHz is also collision-checked (the spline
-            strays a few mm from the checked segments); on a collision the path is densified twice as
-            finely and retimed (at most twice) before the status becomes FAILED.
+        max_retries: TOPP-RA re-runs with scaled limits after a violation (velocity and acceleration limits
+            are scaled separately, each by the excess measured on it).
+        time_scaling_max: an excess up to this fraction is removed by a uniform time scaling instead of a
+            re-run (0 re-runs TOPP-RA on every excess beyond ``tolerance``, as before).
+        checker: when given, the timed trajectory is also collision-checked (see the module docstring).
     """
     t0 = time.perf_counter()
-    res = _retime(path, limits, densify, grid_points, tolerance, deviation_tolerance, max_retries)
+    res = _retime(
+        path,
+        limits,
+        densify,
+        grid_points,
+        grid_tolerance,
+        tolerance,
+        deviation_tolerance,
+        max_retries,
+        time_scaling_max,
+    )
     if checker is None or not res.ok:
         return res
+    path = _clean(path, limits)
     step = densify
     check_time = 0.0
+    phases = dict(res.phases)
+    attempts = res.attempts
     for _ in range(3):
         tc = time.perf_counter()
-        _, q, _, _ = res.trajectory.sample_uniform(1000.0)
-        # keep the 1 kHz samples where some joint has moved 0.01 rad since the last kept one; check_path
-        # interpolates between kept samples at <= 0.01 rad, so no state of the timed path is skipped by more
-        cum = np.concatenate([[0.0], np.cumsum(np.max(np.abs(np.diff(q, axis=0)), axis=1))])
-        keep = np.concatenate([[True], np.diff(np.floor(cum / 0.01)) > 0])
-        keep[-1] = True
-        check = checker.check_path(q[keep], 0.01)
+        check = checker.check_path(_timed_states(res.trajectory), 0.01)
         check_time += time.perf_counter() - tc
         if check.ok:
-            return replace(res, compute_time=time.perf_counter() - t0, check_time=check_time)
+            phases["check"] = check_time
+            return replace(
+                res, compute_time=time.perf_counter() - t0, check_time=check_time, attempts=attempts, phases=phases
+            )
         bad = f"timed path collides ({check.pairs}) near sample {check.first_bad_index} with knots every {step} rad"
+        # does the checked polyline itself collide there, between its 0.01 rad checks?
+        tc = time.perf_counter()
+        i = _nearest_segment(path, check.first_bad_q)
+        lo, hi = max(0, i - 1), min(path.shape[0] - 1, i + 2)
+        fine = checker.check_path(path[lo : hi + 1], 0.001)
+        check_time += time.perf_counter() - tc
+        if not fine.ok:
+            bad = (
+                f"the geometric path itself collides ({fine.pairs}) on segment {lo + fine.first_bad_index} "
+                f"when re-checked at 0.001 rad; the timed path follows it within {res.max_deviation:.4f} rad "
+                f"and touches the same obstacle: re-plan with a margin (padding)"
+            )
+            break
         step /= 2
-        again = _retime(path, limits, step, grid_points, tolerance, deviation_tolerance, max_retries)
+        again = _retime(
+            path,
+            limits,
+            step,
+            grid_points,
+            grid_tolerance,
+            tolerance,
+            deviation_tolerance,
+            max_retries,
+            time_scaling_max,
+        )
+        attempts += again.attempts
         if not again.ok:
             break
         res = again
+    phases["check"] = check_time
     return replace(
-        res, status=TimingStatus.FAILED, compute_time=time.perf_counter() - t0, reason=bad, check_time=check_time
+        res,
+        status=TimingStatus.FAILED,
+        compute_time=time.perf_counter() - t0,
+        reason=bad,
+        check_time=check_time,
+        attempts=attempts,
+        phases=phases,
     )
+
+
+def _clean(path: np.ndarray, limits: Limits) -> np.ndarray:
+    path = np.asarray(path, dtype=float)
+    if path.ndim != 2 or path.shape[1] != limits.n or not np.all(np.isfinite(path)):
+        raise PlanningError(f"path must be a finite (k, {limits.n}) array, got shape {path.shape}")
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(path, axis=0), axis=1) > 1e-9])
+    return path[keep]
 
 
 def _retime(
@@ -257,76 +392,85 @@ def _retime(
     limits: Limits,
     densify: float,
     grid_points: int | None,
+    grid_tolerance: float | None,
     tolerance: float,
     deviation_tolerance: float,
     max_retries: int,
+    time_scaling_max: float,
 ) -> TimingResult:
     t0 = time.perf_counter()
-    path = np.asarray(path, dtype=float)
-    if path.ndim != 2 or path.shape[1] != limits.n or not np.all(np.isfinite(path)):
-        raise PlanningError(f"path must be a finite (k, {limits.n}) array, got shape {path.shape}")
     if not densify > 0:
         raise PlanningError(f"densify must be positive (rad), got {densify}")
-    keep = np.concatenate([[True], np.linalg.norm(np.diff(path, axis=0), axis=1) > 1e-9])
-    path = path[keep]
+    if grid_tolerance is not None and not grid_tolerance > 0:
+        raise PlanningError(f"grid_tolerance must be positive or None, got {grid_tolerance}")
+    path = _clean(path, limits)
     if path.shape[0] < 2:
         from planning.trajectory import SampledTrajectory
 
         return TimingResult(TimingStatus.OK, SampledTrajectory.hold(path[0], 0.0), time.perf_counter() - t0, 0.0, 0.0)
-    waypoints, seg_of_knot = densify_path(path, densify)
-    n_grid = grid_points
+    phases = {"prepare": 0.0, "toppra": 0.0, "verify": 0.0}
+    waypoints, seg_of_knot = _densify(path, densify)
+    geo, s_knots = _spline(waypoints)
+    grid = _grid(geo, s_knots, grid_tolerance, grid_points)
+    last_d = _spline_deviation(geo, s_knots, seg_of_knot[1:] if seg_of_knot.shape[0] > 1 else seg_of_knot, path)
+    phases["prepare"] = time.perf_counter() - t0
+
+    def result(status: TimingStatus, traj, v: float, reason: str, attempt: int, scale: float, k: float = 1.0):
+        return TimingResult(
+            status, traj, time.perf_counter() - t0, v, last_d, reason, attempt, scale, 0.0, k, dict(phases)
+        )
+
+    if last_d > deviation_tolerance:
+        return result(
+            TimingStatus.FAILED,
+            None,
+            float("nan"),
+            f"timed path deviates {last_d:.4f} rad from the geometric path (> {deviation_tolerance}); densify more",
+            0,
+            1.0,
+        )
     vscale, ascale, scale = 1.0, 1.0, 1.0
-    last_v, last_d = float("nan"), float("nan")
+    last_v = float("nan")
     traj = None
     for attempt in range(1, max_retries + 2):
+        tt = time.perf_counter()
         try:
-            spline, geo, s_knots = _toppra(
-                waypoints, Limits(limits.velocity * vscale, limits.acceleration * ascale), n_grid
-            )
+            spline = _toppra(geo, grid, Limits(limits.velocity * vscale, limits.acceleration * ascale))
         except Exception as exc:  # noqa: BLE001 - toppra raises assorted errors
-            return TimingResult(
-                TimingStatus.FAILED, None, time.perf_counter() - t0, last_v, last_d, f"TOPP-RA: {exc}", attempt, scale
-            )
+            phases["toppra"] += time.perf_counter() - tt
+            return result(TimingStatus.FAILED, None, last_v, f"TOPP-RA: {exc}", attempt, scale)
+        phases["toppra"] += time.perf_counter() - tt
         if spline is None:
-            return TimingResult(
-                TimingStatus.FAILED,
-                None,
-                time.perf_counter() - t0,
-                last_v,
-                last_d,
-                "TOPP-RA found no parametrisation",
-                attempt,
-                scale,
-            )
+            return result(TimingStatus.FAILED, None, last_v, "TOPP-RA found no parametrisation", attempt, scale)
+        tv = time.perf_counter()
         traj = ToppraTrajectory(spline)
         viol = violations(traj, Limits(limits.velocity, limits.acceleration))
         last_v = max(0.0, viol["velocity"], viol["acceleration"])
-        last_d = _spline_deviation(geo, s_knots, seg_of_knot[1:] if seg_of_knot.shape[0] > 1 else seg_of_knot, path)
         scale = min(vscale, ascale)
-        if last_d > deviation_tolerance:
-            return TimingResult(
-                TimingStatus.FAILED,
-                traj,
-                time.perf_counter() - t0,
-                last_v,
-                last_d,
-                f"timed path deviates {last_d:.4f} rad from the geometric path (> {deviation_tolerance}); densify more",
-                attempt,
-                scale,
-            )
         if last_v <= tolerance:
-            return TimingResult(TimingStatus.OK, traj, time.perf_counter() - t0, last_v, last_d, "", attempt, scale)
+            phases["verify"] += time.perf_counter() - tv
+            return result(TimingStatus.OK, traj, last_v, "", attempt, scale)
+        if last_v <= time_scaling_max:
+            # slow the whole trajectory down: time x k gives velocities / k and accelerations / k^2 exactly
+            k = max(1.0 + max(0.0, viol["velocity"]), float(np.sqrt(1.0 + max(0.0, viol["acceleration"]))))
+            slow = ToppraTrajectory(spline, time_scale=k)
+            sv = violations(slow, Limits(limits.velocity, limits.acceleration))
+            v_slow = max(0.0, sv["velocity"], sv["acceleration"])
+            phases["verify"] += time.perf_counter() - tv
+            if v_slow <= tolerance:
+                log.debug("TOPP-RA overshoot %.4f removed by slowing down x%.4f", last_v, k)
+                return result(TimingStatus.OK, slow, v_slow, "", attempt, scale, k)
+        else:
+            phases["verify"] += time.perf_counter() - tv
         if viol["velocity"] > tolerance:
             vscale *= 0.995 / (1.0 + viol["velocity"])
         if viol["acceleration"] > tolerance:
             ascale *= 0.995 / (1.0 + viol["acceleration"])
         log.debug("TOPP-RA overshoot %.3f; retrying with limits x%.4f / x%.4f", last_v, vscale, ascale)
-    return TimingResult(
+    return result(
         TimingStatus.LIMIT_VIOLATION,
         traj,
-        time.perf_counter() - t0,
         last_v,
-        last_d,
         f"limits exceeded by {last_v * 100:.2f} % after {max_retries} rescalings",
         max_retries + 1,
         scale,

@@ -202,14 +202,31 @@ class ConcatenatedTrajectory(Trajectory):
 
 class ToppraTrajectory(Trajectory):
     """The spline that TOPP-RA's ``compute_trajectory`` returns (anything with ``duration``, ``eval``,
-    ``evald``, ``evaldd`` over ``[0, duration]``)."""
+    ``evald``, ``evaldd`` over ``[0, duration]``), optionally slowed down uniformly.
 
-    def __init__(self, spline: Any) -> None:
+    Args:
+        spline: TOPP-RA's output.
+        time_scale: k >= 1 (or any positive value) stretches time: the trajectory lasts k x the spline's
+            duration and q(t) = spline(t / k), so velocities are divided by k and accelerations by k^2 exactly.
+    """
+
+    def __init__(self, spline: Any, time_scale: float = 1.0) -> None:
+        if not (np.isfinite(time_scale) and time_scale > 0):
+            raise PlanningError(f"time_scale must be positive and finite, got {time_scale}")
         self.spline = spline
-        self.duration = float(spline.duration)
+        self.time_scale = float(time_scale)
+        self.duration = float(spline.duration) * self.time_scale
         self.n = int(np.atleast_2d(spline.eval(np.array([0.0]))).shape[1])
 
     def _sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        k = self.time_scale
+        q, qd, qdd = self._sample_spline(np.minimum(t / k, float(self.spline.duration)))
+        if k != 1.0:
+            qd = qd / k
+            qdd = qdd / (k * k)
+        return q, qd, qdd
+
+    def _sample_spline(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         sp = self.spline
         if all(hasattr(sp, a) for a in ("_ts", "_us", "_ss", "_velocities", "_path")) and sp._us is not None:
             # ParametrizeConstAccel: evaluate s(t), sd(t), sdd(t) once, vectorised (toppra loops in Python)
@@ -225,9 +242,9 @@ class ToppraTrajectory(Trajectory):
             qd = d1 * v[:, None]
             qdd = np.asarray(path(s, 2)).reshape(t.shape[0], self.n) * (v * v)[:, None] + d1 * u[:, None]
             return q, qd, qdd
-        q = np.atleast_2d(self.spline.eval(t)).reshape(t.shape[0], self.n)
-        qd = np.atleast_2d(self.spline.evald(t)).reshape(t.shape[0], self.n)
-        qdd = np.atleast_2d(self.spline.evaldd(t)).reshape(t.shape[0], self.n)
+        q = np.atleast_2d(sp.eval(t)).reshape(t.shape[0], self.n)
+        qd = np.atleast_2d(sp.evald(t)).reshape(t.shape[0], self.n)
+        qdd = np.atleast_2d(sp.evaldd(t)).reshape(t.shape[0], self.n)
         return q, qd, qdd
 
 

@@ -76,3 +76,122 @@ def test_retime_with_checker_rejects_a_colliding_trajectory() -> None:
     w.add_box("wall", (0.12, 0.12, 0.25), T)
     res = retime(np.vstack([q0, q1]), LIMITS, checker=CollisionChecker(robot, w))
     assert res.status is TimingStatus.FAILED and "wall" in res.reason
+
+
+def _random_path(seed: int) -> np.ndarray:
+    return np.cumsum(np.random.default_rng(seed).uniform(-0.8, 0.8, (5, 6)), axis=0)
+
+
+@pytest.mark.parametrize("seed", [3, 4, 5])
+def test_adaptive_grid_verifies_on_the_first_run(seed: int) -> None:
+    res = retime(_random_path(seed), LIMITS)
+    assert res.ok, res.reason
+    assert res.attempts == 1 and res.time_scale == 1.0
+    v = violations(res.trajectory, LIMITS, rate=1000.0)
+    assert max(v["velocity"], v["acceleration"]) <= 0.01
+    assert set(res.phases) >= {"prepare", "toppra", "verify"}
+    assert all(t >= 0 for t in res.phases.values())
+
+
+def test_former_grid_overshoots_and_needs_a_second_run() -> None:
+    # the knot + midpoint grid overshoots the acceleration limit by ~15-35 % between grid points: a second
+    # TOPP-RA run with scaled limits is needed, and the result is still verified
+    path = _random_path(3)
+    res = retime(path, LIMITS, grid_tolerance=None, time_scaling_max=0.0)
+    assert res.ok, res.reason
+    assert res.attempts >= 2 and res.scale < 0.95
+    assert verify(res.trajectory, LIMITS) <= 0.01
+    # the same path on the adaptive grid: one run, and not slower
+    new = retime(path, LIMITS)
+    assert new.attempts == 1
+    assert new.duration <= res.duration * 1.01
+
+
+def test_uniform_time_scaling_removes_a_small_overshoot() -> None:
+    # a coarse grid overshoots by a few per cent: removed by slowing down uniformly, no second TOPP-RA run
+    path = _random_path(4)
+    res = retime(path, LIMITS, grid_tolerance=0.2, time_scaling_max=0.2)
+    assert res.ok, res.reason
+    assert res.attempts == 1
+    assert 1.0 < res.time_scale < 1.1
+    assert res.trajectory.duration == pytest.approx(res.time_scale * res.trajectory.spline.duration, rel=1e-12)
+    assert verify(res.trajectory, LIMITS) <= 0.01
+    # without the scaling the same grid would exceed the tolerance
+    from planning.trajectory import ToppraTrajectory
+
+    assert verify(ToppraTrajectory(res.trajectory.spline), LIMITS) > 0.01
+    _, q, _, _ = res.trajectory.sample_uniform(1000.0)
+    np.testing.assert_allclose(q[-1], path[-1], atol=1e-6)
+
+
+def test_densify_matches_the_collision_module() -> None:
+    from planning.collision import densify
+    from planning.timing import _densify
+
+    path = _random_path(6)
+    for step in (0.05, 0.3, 5.0):
+        a, sa = _densify(path, step)
+        b, sb = densify(path, step)
+        np.testing.assert_allclose(a, b, atol=1e-12)
+        np.testing.assert_array_equal(sa, sb)
+        assert np.max(np.abs(np.diff(a, axis=0))) <= step + 1e-12
+
+
+class _BallChecker:
+    """Stand-in checker: states within ``radius`` (rad, L2) of ``centre`` collide (duck-types check_path)."""
+
+    def __init__(self, centre: np.ndarray, radius: float) -> None:
+        self.centre, self.radius = centre, radius
+
+    def check_path(self, path: np.ndarray, resolution: float = 0.01):
+        from planning.collision import PathCheck, densify
+
+        states, seg = densify(np.asarray(path, dtype=float), resolution)
+        bad = np.flatnonzero(np.linalg.norm(states - self.centre, axis=1) < self.radius)
+        if bad.size == 0:
+            return PathCheck(True, -1, None, len(states))
+        k = int(bad[0])
+        return PathCheck(False, int(seg[k]), states[k].copy(), k + 1, [("robot", "ball")])
+
+
+def _corner() -> tuple[np.ndarray, np.ndarray, float]:
+    """An L-shaped path and the timed state that cuts its corner the most (and its distance from the path)."""
+    path = np.zeros((3, 6))
+    path[1, 0] = 1.0
+    path[2, 0], path[2, 1] = 1.0, 1.0
+    res = retime(path, LIMITS, densify=0.5, deviation_tolerance=0.3)
+    assert res.ok, res.reason
+    _, q, _, _ = res.trajectory.sample_uniform(1000.0)
+    dist = np.array([deviation(x[None], path) for x in q])
+    i = int(np.argmax(dist))
+    return path, q[i], float(dist[i])
+
+
+def test_a_timed_path_that_cuts_a_corner_into_an_obstacle_is_retimed_closer_to_the_path() -> None:
+    path, cut, dev = _corner()
+    assert dev > 0.03
+    ball = _BallChecker(cut, 0.3 * dev)  # the polyline stays dev from the centre: it is free
+    assert ball.check_path(path, 0.001).ok
+    res = retime(path, LIMITS, densify=0.5, deviation_tolerance=0.3, checker=ball)
+    assert res.ok, res.reason
+    assert res.attempts >= 2  # re-timed with denser knots
+    assert res.max_deviation < 0.7 * dev
+    _, q, _, _ = res.trajectory.sample_uniform(1000.0)
+    assert np.min(np.linalg.norm(q - cut, axis=1)) >= 0.3 * dev
+
+
+def test_a_path_that_itself_collides_between_its_checks_is_refused() -> None:
+    path = np.zeros((3, 6))
+    path[1, 0] = 1.0
+    path[2, 0], path[2, 1] = 1.0, 1.0
+    # a ball on the first leg, small enough to fall between states checked 0.05 rad apart
+    ball = _BallChecker(np.array([0.525, 0, 0, 0, 0, 0]), 0.004)
+    assert ball.check_path(path, 0.05).ok and not ball.check_path(path, 0.001).ok
+    res = retime(path, LIMITS, checker=ball)
+    assert res.status is TimingStatus.FAILED
+    assert "geometric path itself collides" in res.reason and "segment 0" in res.reason
+    assert res.attempts == 1  # no futile re-timing
+    # the same ball moved 0.01 rad off the leg: the path is free at 0.001 rad and so is the timed path
+    off = _BallChecker(np.array([0.525, 0, 0.01, 0, 0, 0]), 0.004)
+    assert off.check_path(path, 0.001).ok
+    assert retime(path, LIMITS, checker=off).ok

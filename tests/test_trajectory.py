@@ -74,3 +74,25 @@ def test_misuse_raises() -> None:
         ConcatenatedTrajectory([SampledTrajectory.hold(np.zeros(1), 1), SampledTrajectory.hold(np.zeros(2), 1)])
     with pytest.raises(PlanningError):
         ConcatenatedTrajectory([])
+
+
+def test_toppra_time_scale_is_exact() -> None:
+    from planning.timing import Limits, retime
+    from planning.trajectory import ToppraTrajectory
+
+    path = np.cumsum(np.random.default_rng(2).uniform(-0.8, 0.8, (4, 3)), axis=0)
+    res = retime(path, Limits(np.full(3, 2.0), np.full(3, 4.0)))
+    assert res.ok, res.reason
+    base = ToppraTrajectory(res.trajectory.spline)
+    k = 1.37
+    slow = ToppraTrajectory(res.trajectory.spline, time_scale=k)
+    assert slow.duration == pytest.approx(k * base.duration, rel=1e-12)
+    t = np.linspace(0.0, base.duration, 101)
+    q0, qd0, qdd0 = base.sample(t)
+    q1, qd1, qdd1 = slow.sample(k * t)
+    np.testing.assert_allclose(q1, q0, atol=1e-12)
+    np.testing.assert_allclose(qd1, qd0 / k, atol=1e-12)
+    np.testing.assert_allclose(qdd1, qdd0 / k**2, atol=1e-12)
+    np.testing.assert_allclose(slow.end, path[-1], atol=1e-6)
+    with pytest.raises(PlanningError, match="time_scale"):
+        ToppraTrajectory(res.trajectory.spline, time_scale=0.0)

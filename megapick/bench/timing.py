@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
 from pathlib import Path
 
 import numpy as np
@@ -27,13 +28,101 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--acceleration", type=float, default=5.0, help="joint acceleration limit (rad/s^2)")
     parser.add_argument("--jerk", type=float, default=50.0, help="joint jerk limit for Ruckig (rad/s^3)")
     parser.add_argument("--ruckig", type=int, default=1000, help="random Ruckig problems")
+    parser.add_argument(
+        "--legacy",
+        action="store_true",
+        help="also retime every path with the former settings (knot + midpoint grid, re-run on every overshoot) "
+        "right after the current ones, for a side-by-side comparison on the same paths",
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", type=Path, default=None)
 
 
+LEGACY = {"grid_tolerance": None, "time_scaling_max": 0.0}
+"""``retime`` options that reproduce the former behaviour (every knot and knot midpoint on the grid, TOPP-RA
+re-run with scaled limits after every overshoot)."""
+
+
 def _q(a) -> tuple[float, float, float]:
     a = np.asarray(a, dtype=float)
+    if a.size == 0:
+        return (float("nan"),) * 3
     return float(np.median(a)), float(np.percentile(a, 95)), float(np.max(a))
+
+
+def _row(name: str, res, ck: CollisionChecker) -> dict:
+    q = res.trajectory.sample_uniform(1000.0)[1] if res.trajectory is not None else None
+    phases = {k: v * 1e3 for k, v in res.phases.items()}
+    return {
+        "problem": name,
+        "status": res.status.value,
+        "reason": res.reason,
+        # TOPP-RA, preparation and 1 kHz verification; the collision re-check is reported apart
+        "compute_ms": (res.compute_time - res.check_time) * 1e3,
+        "check_ms": res.check_time * 1e3,
+        "total_ms": res.compute_time * 1e3,
+        "prepare_ms": phases.get("prepare", float("nan")),
+        "toppra_ms": phases.get("toppra", float("nan")),
+        "verify_ms": phases.get("verify", float("nan")),
+        "duration_s": res.duration,
+        "violation": res.max_violation,
+        "deviation": res.max_deviation,
+        "attempts": res.attempts,
+        "time_scale": res.time_scale,
+        "scale": res.scale,
+        # every 1 kHz sample, checked independently of retime's own (thinned) re-check
+        "timed_collision_free": bool(q is not None and ck.check_path(q, 0.01).ok),
+    }
+
+
+def _summary(rows: list[dict]) -> dict:
+    ok = [r for r in rows if r["status"] == "ok"]
+    out: dict = {"n": len(rows), "ok": len(ok)}
+    for key in ("compute", "check", "total", "prepare", "toppra", "verify"):
+        med, p95, mx = _q([r[f"{key}_ms"] for r in rows])
+        prefix = "" if key == "compute" else f"{key}_"
+        out[f"{prefix}median_ms"], out[f"{prefix}p95_ms"], out[f"{prefix}max_ms"] = med, p95, mx
+    out["max_violation"] = max((r["violation"] for r in ok), default=float("nan"))
+    out["max_deviation"] = max((r["deviation"] for r in ok), default=float("nan"))
+    out["duration_median_s"] = float(np.median([r["duration_s"] for r in ok])) if ok else float("nan")
+    out["duration_sum_s"] = float(np.sum([r["duration_s"] for r in ok])) if ok else float("nan")
+    out["second_run"] = sum(r["attempts"] > 1 for r in rows)
+    out["second_run_fraction"] = out["second_run"] / len(rows) if rows else float("nan")
+    out["time_scaled"] = sum(r["time_scale"] > 1.0 for r in rows)
+    out["retries"] = out["second_run"]  # former key
+    out["refused_path_collides"] = sum("geometric path itself collides" in r["reason"] for r in rows)
+    out["refused_other"] = len(rows) - len(ok) - out["refused_path_collides"]
+    out["timed_collision_failures"] = sum(not r["timed_collision_free"] for r in ok)
+    return out
+
+
+def _table(title: str, s: dict) -> None:
+    def mpm(key: str) -> str:
+        prefix = "" if key == "compute" else f"{key}_"
+        return " / ".join(f"{s[f'{prefix}{q}_ms']:.1f}" for q in ("median", "p95", "max"))
+
+    print_table(
+        title,
+        ["metric", "value"],
+        [
+            ["paths", s["n"]],
+            ["verified OK", s["ok"]],
+            ["refused: the geometric path itself collides (0.001 rad re-check)", s["refused_path_collides"]],
+            ["refused: other reasons", s["refused_other"]],
+            ["compute ms median / p95 / max (TOPP-RA + 1 kHz verification)", mpm("compute")],
+            ["  preparation ms (densify, spline, grid, deviation)", mpm("prepare")],
+            ["  TOPP-RA ms (all runs)", mpm("toppra")],
+            ["  1 kHz limit verification ms", mpm("verify")],
+            ["timed-path collision re-check ms", mpm("check")],
+            ["total ms (compute + re-check)", mpm("total")],
+            ["paths with a second TOPP-RA run", f"{s['second_run']} ({s['second_run_fraction']:.0%})"],
+            ["paths slowed by a uniform time scaling", s["time_scaled"]],
+            ["duration s median (OK paths)", s["duration_median_s"]],
+            ["worst violation of OK paths (fraction)", s["max_violation"]],
+            ["worst deviation of OK paths (rad)", s["max_deviation"]],
+            ["OK paths with a collision at some 1 kHz sample", s["timed_collision_failures"]],
+        ],
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -52,7 +141,9 @@ def run(args: argparse.Namespace) -> int:
         print_error(str(exc))
         return 2
     limits = Limits.uniform(robot.n, args.velocity, args.acceleration, args.jerk)
-    rows = []
+    load_before = os.getloadavg()
+    retime(np.vstack([robot.home, robot.home + 0.1]), limits)  # imports and caches outside the timings
+    rows, legacy = [], []
     with progress() as bar:
         task = bar.add_task("plan + retime", total=len(problems))
         for p in problems:
@@ -61,75 +152,40 @@ def run(args: argparse.Namespace) -> int:
                 "rrtconnect", robot, ck, time_limit=5.0, resolution=0.1, range=0.5, seed=args.seed
             ).plan(p.start, p.goal)
             if plan.ok:
-                res = retime(plan.path, limits, checker=ck)
-                _, q, _, _ = res.trajectory.sample_uniform(1000.0) if res.trajectory is not None else (0, None, 0, 0)
-                collision_free = bool(q is not None and ck.check_path(q, 0.01).ok)
-                rows.append(
-                    {
-                        "problem": p.name,
-                        "status": res.status.value,
-                        "compute_ms": (res.compute_time - res.check_time) * 1e3,
-                        "check_ms": res.check_time * 1e3,
-                        "duration_s": res.duration,
-                        "violation": res.max_violation,
-                        "deviation": res.max_deviation,
-                        "attempts": res.attempts,
-                        "scale": res.scale,
-                        "timed_collision_free": collision_free,
-                    }
-                )
+                rows.append(_row(p.name, retime(plan.path, limits, checker=ck), ck))
+                if args.legacy:
+                    legacy.append(_row(p.name, retime(plan.path, limits, checker=ck, **LEGACY), ck))
             bar.advance(task)
-    ok = [r for r in rows if r["status"] == "ok"]
-    med, p95, mx = _q([r["compute_ms"] for r in rows]) if rows else (float("nan"),) * 3
-    cmed, cp95, _ = _q([r["check_ms"] for r in rows]) if rows else (float("nan"),) * 3
+    load_after = os.getloadavg()
     rng = np.random.default_rng(args.seed)
     rk = []
     for _ in range(args.ruckig):
         a, b = robot.random_configuration(rng), robot.random_configuration(rng)
         r = point_to_point(a, b, limits)
         rk.append((r.compute_time * 1e3, r.max_violation if r.ok else float("inf"), r.duration, r.ok))
-    rk = np.array(rk)
-    out = {
-        "n": len(rows),
-        "ok": len(ok),
-        "max_violation": max((r["violation"] for r in rows), default=float("nan")),
-        "median_ms": med,
-        "p95_ms": p95,
-        "max_ms": mx,
-        "check_median_ms": cmed,
-        "check_p95_ms": cp95,
-        "max_deviation": max((r["deviation"] for r in rows), default=float("nan")),
-        "duration_median_s": float(np.median([r["duration_s"] for r in ok])) if ok else float("nan"),
-        "timed_collision_failures": sum(not r["timed_collision_free"] for r in rows),
-        "retries": sum(r["attempts"] > 1 for r in rows),
-        "ruckig": {
-            "n": int(rk.shape[0]),
-            "ok": int(rk[:, 3].sum()),
-            "median_ms": float(np.median(rk[:, 0])),
-            "p95_ms": float(np.percentile(rk[:, 0], 95)),
-            "max_ms": float(np.max(rk[:, 0])),
-            "max_violation": float(np.max(rk[:, 1])),
-            "duration_median_s": float(np.median(rk[:, 2])),
-        },
-        "paths": rows,
+    rk = np.array(rk) if rk else np.full((1, 4), np.nan)
+    out = _summary(rows)
+    out["load_average"] = {"before": list(load_before), "after": list(load_after)}
+    out["ruckig"] = {
+        "n": int(args.ruckig),
+        "ok": int(np.nansum(rk[:, 3])),
+        "median_ms": float(np.median(rk[:, 0])),
+        "p95_ms": float(np.percentile(rk[:, 0], 95)),
+        "max_ms": float(np.max(rk[:, 0])),
+        "max_violation": float(np.max(rk[:, 1])),
+        "duration_median_s": float(np.median(rk[:, 2])),
     }
-    print_table(
-        f"TOPP-RA on MBM RRTConnect paths (v {args.velocity} rad/s, a {args.acceleration} rad/s^2)",
-        ["metric", "value"],
-        [
-            ["paths", out["n"]],
-            ["verified OK", out["ok"]],
-            ["compute ms median", med],
-            ["compute ms p95", p95],
-            ["compute ms max", mx],
-            ["timed-path collision check ms median", cmed],
-            ["timed-path collision check ms p95", cp95],
-            ["duration s median", out["duration_median_s"]],
-            ["worst violation (fraction)", out["max_violation"]],
-            ["worst deviation (rad)", out["max_deviation"]],
-            ["limit rescalings needed", out["retries"]],
-            ["timed path collisions (1 kHz)", out["timed_collision_failures"]],
-        ],
+    out["paths"] = rows
+    if args.legacy:
+        out["legacy"] = {**_summary(legacy), "options": {k: v for k, v in LEGACY.items()}, "paths": legacy}
+    title = f"TOPP-RA on MBM RRTConnect paths (v {args.velocity} rad/s, a {args.acceleration} rad/s^2)"
+    _table(title, out)
+    if args.legacy:
+        _table(f"{title}, former settings {LEGACY}", out["legacy"])
+    console.print(
+        "load average (1/5/15 min) before {:.2f} {:.2f} {:.2f}, after {:.2f} {:.2f} {:.2f}".format(
+            *load_before, *load_after
+        )
     )
     r = out["ruckig"]
     print_table(
