@@ -146,3 +146,90 @@ def test_misuse_raises(robot: RobotModel) -> None:
         ck.in_collision(np.zeros(5))
     with pytest.raises(PlanningError, match="unknown name"):
         ck.allow("nope", "s")
+
+
+@pytest.fixture(scope="module")
+def mbm_cage(mbm_suite):
+    from planning.mbm import MBMSuite
+
+    suite = MBMSuite(mbm_suite)
+    return suite.robot(), suite.problems(scenes=["cage"], per_scene=1)[0]
+
+
+def _near_contact_states(ck: CollisionChecker, robot: RobotModel, rng: np.random.Generator, n: int) -> list:
+    """States within 1e-3 rad (L-inf) of a collision boundary: bisect random free -> colliding segments."""
+    out = []
+    while len(out) < n:
+        a, b = robot.random_configuration(rng), robot.random_configuration(rng)
+        if ck.in_collision(a) == ck.in_collision(b):
+            continue
+        if ck.in_collision(a):
+            a, b = b, a
+        while np.max(np.abs(b - a)) > 1e-3:
+            m = (a + b) / 2
+            if ck.in_collision(m):
+                b = m
+            else:
+                a = m
+        out += [a, b]
+    return out
+
+
+@pytest.mark.parametrize("padding", [0.0, 0.01])
+def test_certified_self_pairs_give_the_plain_answers(mbm_cage, padding: float) -> None:
+    robot, prob = mbm_cage
+    plain = CollisionChecker(robot, prob.world, padding=padding, certify=False)
+    fast = CollisionChecker(robot, prob.world, padding=padding)
+    assert ("base_link", "upper_arm_link") in fast.certified_pairs() and plain.certified_pairs() == []
+    rng = np.random.default_rng(11)
+    qs = [robot.random_configuration(rng) for _ in range(300)] + _near_contact_states(plain, robot, rng, 60)
+    a = np.array([plain.in_collision(q) for q in qs])
+    b = np.array([fast.in_collision(q) for q in qs])
+    assert 0.1 < a.mean() < 0.9
+    assert np.array_equal(a, b), f"certified and plain checks disagree on {np.flatnonzero(a != b).tolist()}"
+    assert fast.colliding_pairs(qs[int(np.argmax(a))]) == plain.colliding_pairs(qs[int(np.argmax(a))])
+
+
+def test_certificate_cells_are_sound(mbm_cage) -> None:
+    """In every cell proven free, the pair's exact mesh distance is positive at random angles of the cell."""
+    import pinocchio as pin
+
+    robot, prob = mbm_cage
+    ck = CollisionChecker(robot, prob.world)
+    rng = np.random.default_rng(5)
+    for _ in range(400):  # visit cells
+        ck.in_collision(robot.random_configuration(rng))
+    tested = 0
+    for _, cert in ck._certs:
+        free = np.flatnonzero(cert.table == 1)
+        assert free.size > 0
+        data = robot.model.createData()
+        gd = pin.GeometryData(cert._gm)
+        for c in rng.choice(free, size=min(25, free.size), replace=False):
+            idx = np.unravel_index(int(c), cert.n)
+            q = pin.neutral(robot.model)
+            for col, i, h in zip(cert.cols, idx, cert.h, strict=True):
+                q[col] = (i + rng.uniform(0.0, 1.0)) * h + 2 * np.pi * rng.integers(-1, 1)
+            pin.updateGeometryPlacements(robot.model, data, cert._gm, gd, q)
+            assert pin.computeDistance(cert._gm, gd, 0).min_distance > 0.0, (cert.cols, idx)
+            tested += 1
+    assert tested >= 50
+
+
+def test_certified_pair_collision_is_still_found(mbm_cage) -> None:
+    """States where a certified pair collides (upper arm folded into the base, wrist 2 into the forearm) must be
+    reported: the certificate only skips cells proven free."""
+    robot, prob = mbm_cage
+    plain = CollisionChecker(robot, CollisionWorld(), certify=False)
+    fast = CollisionChecker(robot, CollisionWorld())
+    for cols, pair in (((0, 1), ("base_link", "upper_arm_link")), ((3, 4), ("forearm_link", "wrist_2_link"))):
+        assert pair in fast.certified_pairs()
+        found = 0
+        for a in np.linspace(-np.pi, np.pi, 25):
+            for b in np.linspace(-np.pi, np.pi, 25):
+                q = np.zeros(6)
+                q[list(cols)] = a, b
+                if pair in plain.colliding_pairs(q):
+                    found += 1
+                    assert fast.in_collision(q) and not fast.is_valid(q), (q, pair)
+        assert found > 0, f"test set-up: no grid state makes {pair} collide"
