@@ -106,6 +106,8 @@ class TimingResult:
         scale: the smaller of the velocity and acceleration scale factors finally used.
         check_time: part of ``compute_time`` spent re-checking collisions on the timed path (s).
         time_scale: uniform time scaling k applied to TOPP-RA's result to remove a small overshoot (1: none).
+        collision_retimes: re-timings with denser knots after the timed path collided where the geometric
+            path is free (each counted in ``attempts`` too).
         phases: wall time (s) by phase: ``prepare`` (densify, spline, grid, deviation), ``toppra`` (all runs),
             ``verify`` (1 kHz limit checks), ``check`` (collision re-check, with a checker).
     """
@@ -121,6 +123,7 @@ class TimingResult:
     check_time: float = 0.0
     time_scale: float = 1.0
     phases: dict[str, float] = field(default_factory=dict)
+    collision_retimes: int = 0
 
     @property
     def ok(self) -> bool:
@@ -328,6 +331,7 @@ def retime(
     check_time = 0.0
     phases = dict(res.phases)
     attempts = res.attempts
+    retimes = 0
     for _ in range(3):
         tc = time.perf_counter()
         check = checker.check_path(_timed_states(res.trajectory), 0.01)
@@ -335,7 +339,12 @@ def retime(
         if check.ok:
             phases["check"] = check_time
             return replace(
-                res, compute_time=time.perf_counter() - t0, check_time=check_time, attempts=attempts, phases=phases
+                res,
+                compute_time=time.perf_counter() - t0,
+                check_time=check_time,
+                attempts=attempts,
+                phases=phases,
+                collision_retimes=retimes,
             )
         bad = f"timed path collides ({check.pairs}) near sample {check.first_bad_index} with knots every {step} rad"
         # does the checked polyline itself collide there, between its 0.01 rad checks?
@@ -351,7 +360,10 @@ def retime(
                 f"and touches the same obstacle: re-plan with a margin (padding)"
             )
             break
+        if retimes == 2:
+            break
         step /= 2
+        retimes += 1
         again = _retime(
             path,
             limits,
@@ -364,7 +376,10 @@ def retime(
             time_scaling_max,
         )
         attempts += again.attempts
+        for key, value in again.phases.items():
+            phases[key] = phases.get(key, 0.0) + value
         if not again.ok:
+            bad += f"; re-timed with knots every {step} rad: {again.reason}"
             break
         res = again
     phases["check"] = check_time
@@ -376,6 +391,7 @@ def retime(
         check_time=check_time,
         attempts=attempts,
         phases=phases,
+        collision_retimes=retimes,
     )
 
 

@@ -174,7 +174,7 @@ def test_a_timed_path_that_cuts_a_corner_into_an_obstacle_is_retimed_closer_to_t
     assert ball.check_path(path, 0.001).ok
     res = retime(path, LIMITS, densify=0.5, deviation_tolerance=0.3, checker=ball)
     assert res.ok, res.reason
-    assert res.attempts >= 2  # re-timed with denser knots
+    assert res.attempts >= 2 and res.collision_retimes >= 1  # re-timed with denser knots
     assert res.max_deviation < 0.7 * dev
     _, q, _, _ = res.trajectory.sample_uniform(1000.0)
     assert np.min(np.linalg.norm(q - cut, axis=1)) >= 0.3 * dev
@@ -190,7 +190,7 @@ def test_a_path_that_itself_collides_between_its_checks_is_refused() -> None:
     res = retime(path, LIMITS, checker=ball)
     assert res.status is TimingStatus.FAILED
     assert "geometric path itself collides" in res.reason and "segment 0" in res.reason
-    assert res.attempts == 1  # no futile re-timing
+    assert res.attempts == 1 and res.collision_retimes == 0  # no futile re-timing
     # the same ball moved 0.01 rad off the leg: the path is free at 0.001 rad and so is the timed path
     off = _BallChecker(np.array([0.525, 0, 0.01, 0, 0, 0]), 0.004)
     assert off.check_path(path, 0.001).ok

@@ -68,6 +68,7 @@ def _row(name: str, res, ck: CollisionChecker) -> dict:
         "violation": res.max_violation,
         "deviation": res.max_deviation,
         "attempts": res.attempts,
+        "collision_retimes": res.collision_retimes,
         "time_scale": res.time_scale,
         "scale": res.scale,
         # every 1 kHz sample, checked independently of retime's own (thinned) re-check
@@ -88,6 +89,8 @@ def _summary(rows: list[dict]) -> dict:
     out["duration_sum_s"] = float(np.sum([r["duration_s"] for r in ok])) if ok else float("nan")
     out["second_run"] = sum(r["attempts"] > 1 for r in rows)
     out["second_run_fraction"] = out["second_run"] / len(rows) if rows else float("nan")
+    out["second_run_for_limits"] = sum(r["attempts"] - r["collision_retimes"] > 1 for r in rows)
+    out["second_run_after_collision"] = sum(r["collision_retimes"] > 0 for r in rows)
     out["time_scaled"] = sum(r["time_scale"] > 1.0 for r in rows)
     out["retries"] = out["second_run"]  # former key
     out["refused_path_collides"] = sum("geometric path itself collides" in r["reason"] for r in rows)
@@ -116,6 +119,8 @@ def _table(title: str, s: dict) -> None:
             ["timed-path collision re-check ms", mpm("check")],
             ["total ms (compute + re-check)", mpm("total")],
             ["paths with a second TOPP-RA run", f"{s['second_run']} ({s['second_run_fraction']:.0%})"],
+            ["  of which after a limit overshoot", s["second_run_for_limits"]],
+            ["  of which re-timed with denser knots after a collision", s["second_run_after_collision"]],
             ["paths slowed by a uniform time scaling", s["time_scaled"]],
             ["duration s median (OK paths)", s["duration_median_s"]],
             ["worst violation of OK paths (fraction)", s["max_violation"]],
