@@ -177,6 +177,9 @@ def deviation(q: np.ndarray, path: np.ndarray, chunk: int = 2048) -> float:
 
 GRID_MAX_SUBDIVISION = 16
 """Most grid intervals per knot interval of the spline."""
+GRID_MIN_INTERVALS = 32
+"""Fewest grid intervals over a path (a straight path has no curvature to refine on, and TOPP-RA needs room
+to speed up and slow down: a grid of its two end points gives an infinite duration)."""
 GRID_MAX_POINTS = 6000
 """Largest TOPP-RA grid (its solve time grows linearly with the grid)."""
 
@@ -217,7 +220,8 @@ def _grid(spline: Any, s: np.ndarray, grid_tolerance: float | None, grid_points:
     ds = np.diff(s)
     speed = np.maximum(np.maximum(np.max(d1[:-1], axis=1), np.max(d1[1:], axis=1)), 1e-12)
     bulge = ds * np.max(np.abs(np.diff(d2, axis=0)), axis=1) / speed
-    m = np.clip(np.ceil(np.sqrt(bulge / grid_tolerance)), 1, GRID_MAX_SUBDIVISION).astype(int)
+    m = np.clip(np.ceil(np.sqrt(bulge / grid_tolerance)), 1, GRID_MAX_SUBDIVISION)
+    m = np.maximum(m, np.ceil(ds * GRID_MIN_INTERVALS - 1e-9)).astype(int)
     if m.sum() > GRID_MAX_POINTS:
         m = np.maximum(1, (m * (GRID_MAX_POINTS / m.sum())).astype(int))
     start = np.repeat(np.arange(ds.shape[0]), m)

@@ -93,6 +93,23 @@ def test_adaptive_grid_verifies_on_the_first_run(seed: int) -> None:
     assert all(t >= 0 for t in res.phases.values())
 
 
+@pytest.mark.parametrize("length", [1e-4, 0.05, 0.3, 2.0])
+def test_straight_lines_of_any_length(length: float) -> None:
+    # a straight path has no curvature to refine the grid on: it still needs enough grid points
+    q0 = np.array([0.1, -0.2, 0.3, 0.0, 0.5, -0.4])
+    d = np.array([1.0, -0.5, 0.25, 0.8, -1.0, 0.6])
+    path = np.vstack([q0, q0 + length * d])
+    res = retime(path, LIMITS)
+    assert res.ok, res.reason
+    assert np.isfinite(res.duration) and res.duration > 0
+    assert verify(res.trajectory, LIMITS) <= 0.01
+    # not slower than the bang-bang (or trapezoid) profile of the slowest joint by more than 5 %
+    x, v, a = np.abs(length * d), LIMITS.velocity, LIMITS.acceleration
+    bound = np.max(np.where(x > v * v / a, x / v + v / a, 2 * np.sqrt(x / a)))
+    assert res.duration <= 1.05 * bound
+    np.testing.assert_allclose(res.trajectory.end, path[-1], atol=1e-9)
+
+
 def test_former_grid_overshoots_and_needs_a_second_run() -> None:
     # the knot + midpoint grid overshoots the acceleration limit by ~15-35 % between grid points: a second
     # TOPP-RA run with scaled limits is needed, and the result is still verified
