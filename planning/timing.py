@@ -276,9 +276,14 @@ def _nearest_segment(path: np.ndarray, q: np.ndarray) -> int:
 
 
 def _timed_states(trajectory: Trajectory, step: float = 0.01) -> np.ndarray:
-    """The 1 kHz samples of ``trajectory`` thinned to those where some joint has moved ``step`` rad since the
-    last kept one (first and last kept); ``check_path`` interpolates between kept samples at <= ``step``, so
-    no state of the timed path is skipped by more than that."""
+    """The 1 kHz samples of ``trajectory`` thinned to those where some joint has moved ``step`` rad (L-inf,
+    summed along the samples) since the last kept one, first and last kept; ``check_path`` interpolates
+    linearly between kept samples at <= ``step``, so no state of the timed path is skipped by more than that.
+
+    (Sampling the geometric spline at a uniform 0.0095 rad arc length instead needs 20 % fewer checks but
+    missed a 0.3 mm contact on MBM bookshelf_thin/0008 that these samples hit: contacts that shallow fall
+    between any 0.01 rad checks by chance.)
+    """
     _, q, _, _ = trajectory.sample_uniform(1000.0)
     cum = np.concatenate([[0.0], np.cumsum(np.max(np.abs(np.diff(q, axis=0)), axis=1))])
     keep = np.concatenate([[True], np.diff(np.floor(cum / step)) > 0])

@@ -212,3 +212,21 @@ def test_a_path_that_itself_collides_between_its_checks_is_refused() -> None:
     off = _BallChecker(np.array([0.525, 0, 0.01, 0, 0, 0]), 0.004)
     assert off.check_path(path, 0.001).ok
     assert retime(path, LIMITS, checker=off).ok
+
+
+def test_states_for_the_collision_recheck_cover_the_timed_path() -> None:
+    from planning.timing import _timed_states
+
+    path = _random_path(7)
+    res = retime(path, LIMITS)
+    states = _timed_states(res.trajectory, 0.01)
+    assert np.max(np.abs(np.diff(states, axis=0))) <= 0.01 + 3.14e-3  # one 1 kHz step at 3.14 rad/s
+    np.testing.assert_allclose(states[0], path[0], atol=1e-6)
+    np.testing.assert_allclose(states[-1], path[-1], atol=1e-6)
+    # every state lies on the timed path, and every 1 kHz sample is within 0.01 rad (L-inf) of some state
+    _, fine, _, _ = res.trajectory.sample_uniform(5000.0)
+    near = np.array([np.min(np.max(np.abs(fine - x), axis=1)) for x in states])
+    assert np.max(near) < 2e-3  # 5 kHz samples are at most ~0.7 mrad apart
+    _, q, _, _ = res.trajectory.sample_uniform(1000.0)
+    cover = np.array([np.min(np.max(np.abs(states - x), axis=1)) for x in q])
+    assert np.max(cover) <= (0.01 + 3.14e-3) / 2 + 1e-9
