@@ -110,6 +110,9 @@ class TimingResult:
             path is free (each counted in ``attempts`` too).
         phases: wall time (s) by phase: ``prepare`` (densify, spline, grid, deviation), ``toppra`` (all runs),
             ``verify`` (1 kHz limit checks), ``check`` (collision re-check, with a checker).
+        cpu_time: CPU time of this process over the call (s; less sensitive than wall time to other jobs on a
+            shared machine), retries and re-check included; 0 for Ruckig.
+        check_cpu_time: the collision re-check's part of ``cpu_time`` (s).
     """
 
     status: TimingStatus
@@ -124,6 +127,8 @@ class TimingResult:
     time_scale: float = 1.0
     phases: dict[str, float] = field(default_factory=dict)
     collision_retimes: int = 0
+    cpu_time: float = 0.0
+    check_cpu_time: float = 0.0
 
     @property
     def ok(self) -> bool:
@@ -321,7 +326,7 @@ def retime(
             re-run (0 re-runs TOPP-RA on every excess beyond ``tolerance``, as before).
         checker: when given, the timed trajectory is also collision-checked (see the module docstring).
     """
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     res = _retime(
         path,
         limits,
@@ -337,31 +342,35 @@ def retime(
         return res
     path = _clean(path, limits)
     step = densify
-    check_time = 0.0
+    check_time = check_cpu = 0.0
     phases = dict(res.phases)
     attempts = res.attempts
     retimes = 0
     for _ in range(3):
-        tc = time.perf_counter()
+        tc, cc = time.perf_counter(), time.process_time()
         check = checker.check_path(_timed_states(res.trajectory), 0.01)
         check_time += time.perf_counter() - tc
+        check_cpu += time.process_time() - cc
         if check.ok:
             phases["check"] = check_time
             return replace(
                 res,
                 compute_time=time.perf_counter() - t0,
                 check_time=check_time,
+                cpu_time=time.process_time() - c0,
+                check_cpu_time=check_cpu,
                 attempts=attempts,
                 phases=phases,
                 collision_retimes=retimes,
             )
         bad = f"timed path collides ({check.pairs}) near sample {check.first_bad_index} with knots every {step} rad"
         # does the checked polyline itself collide there, between its 0.01 rad checks?
-        tc = time.perf_counter()
+        tc, cc = time.perf_counter(), time.process_time()
         i = _nearest_segment(path, check.first_bad_q)
         lo, hi = max(0, i - 1), min(path.shape[0] - 1, i + 2)
         fine = checker.check_path(path[lo : hi + 1], 0.001)
         check_time += time.perf_counter() - tc
+        check_cpu += time.process_time() - cc
         if not fine.ok:
             bad = (
                 f"the geometric path itself collides ({fine.pairs}) on segment {lo + fine.first_bad_index} "
@@ -398,6 +407,8 @@ def retime(
         compute_time=time.perf_counter() - t0,
         reason=bad,
         check_time=check_time,
+        cpu_time=time.process_time() - c0,
+        check_cpu_time=check_cpu,
         attempts=attempts,
         phases=phases,
         collision_retimes=retimes,
@@ -423,7 +434,7 @@ def _retime(
     max_retries: int,
     time_scaling_max: float,
 ) -> TimingResult:
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     if not densify > 0:
         raise PlanningError(f"densify must be positive (rad), got {densify}")
     if grid_tolerance is not None and not grid_tolerance > 0:
@@ -442,7 +453,18 @@ def _retime(
 
     def result(status: TimingStatus, traj, v: float, reason: str, attempt: int, scale: float, k: float = 1.0):
         return TimingResult(
-            status, traj, time.perf_counter() - t0, v, last_d, reason, attempt, scale, 0.0, k, dict(phases)
+            status,
+            traj,
+            time.perf_counter() - t0,
+            v,
+            last_d,
+            reason,
+            attempt,
+            scale,
+            0.0,
+            k,
+            dict(phases),
+            cpu_time=time.process_time() - c0,
         )
 
     if last_d > deviation_tolerance:

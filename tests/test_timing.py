@@ -192,6 +192,7 @@ def test_a_timed_path_that_cuts_a_corner_into_an_obstacle_is_retimed_closer_to_t
     res = retime(path, LIMITS, densify=0.5, deviation_tolerance=0.3, checker=ball)
     assert res.ok, res.reason
     assert res.attempts >= 2 and res.collision_retimes >= 1  # re-timed with denser knots
+    assert res.check_time > 0 and 0 <= res.check_cpu_time <= res.cpu_time
     assert res.max_deviation < 0.7 * dev
     _, q, _, _ = res.trajectory.sample_uniform(1000.0)
     assert np.min(np.linalg.norm(q - cut, axis=1)) >= 0.3 * dev

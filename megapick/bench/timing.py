@@ -50,7 +50,7 @@ def _q(a) -> tuple[float, float, float]:
     return float(np.median(a)), float(np.percentile(a, 95)), float(np.max(a))
 
 
-def _row(name: str, res, ck: CollisionChecker) -> dict:
+def _row(name: str, res, ck: CollisionChecker, path: np.ndarray) -> dict:
     q = res.trajectory.sample_uniform(1000.0)[1] if res.trajectory is not None else None
     phases = {k: v * 1e3 for k, v in res.phases.items()}
     return {
@@ -61,6 +61,9 @@ def _row(name: str, res, ck: CollisionChecker) -> dict:
         "compute_ms": (res.compute_time - res.check_time) * 1e3,
         "check_ms": res.check_time * 1e3,
         "total_ms": res.compute_time * 1e3,
+        # CPU time of the process: less sensitive to the other jobs on a shared machine than wall time
+        "compute_cpu_ms": (res.cpu_time - res.check_cpu_time) * 1e3,
+        "check_cpu_ms": res.check_cpu_time * 1e3,
         "prepare_ms": phases.get("prepare", float("nan")),
         "toppra_ms": phases.get("toppra", float("nan")),
         "verify_ms": phases.get("verify", float("nan")),
@@ -73,13 +76,14 @@ def _row(name: str, res, ck: CollisionChecker) -> dict:
         "scale": res.scale,
         # every 1 kHz sample, checked independently of retime's own (thinned) re-check
         "timed_collision_free": bool(q is not None and ck.check_path(q, 0.01).ok),
+        "waypoints": np.asarray(path, dtype=float).round(9).tolist(),
     }
 
 
 def _summary(rows: list[dict]) -> dict:
     ok = [r for r in rows if r["status"] == "ok"]
     out: dict = {"n": len(rows), "ok": len(ok)}
-    for key in ("compute", "check", "total", "prepare", "toppra", "verify"):
+    for key in ("compute", "check", "total", "prepare", "toppra", "verify", "compute_cpu", "check_cpu"):
         med, p95, mx = _q([r[f"{key}_ms"] for r in rows])
         prefix = "" if key == "compute" else f"{key}_"
         out[f"{prefix}median_ms"], out[f"{prefix}p95_ms"], out[f"{prefix}max_ms"] = med, p95, mx
@@ -116,7 +120,9 @@ def _table(title: str, s: dict) -> None:
             ["  preparation ms (densify, spline, grid, deviation)", mpm("prepare")],
             ["  TOPP-RA ms (all runs)", mpm("toppra")],
             ["  1 kHz limit verification ms", mpm("verify")],
+            ["compute CPU ms (same, process CPU time)", mpm("compute_cpu")],
             ["timed-path collision re-check ms", mpm("check")],
+            ["timed-path collision re-check CPU ms", mpm("check_cpu")],
             ["total ms (compute + re-check)", mpm("total")],
             ["paths with a second TOPP-RA run", f"{s['second_run']} ({s['second_run_fraction']:.0%})"],
             ["  of which after a limit overshoot", s["second_run_for_limits"]],
@@ -157,9 +163,9 @@ def run(args: argparse.Namespace) -> int:
                 "rrtconnect", robot, ck, time_limit=5.0, resolution=0.1, range=0.5, seed=args.seed
             ).plan(p.start, p.goal)
             if plan.ok:
-                rows.append(_row(p.name, retime(plan.path, limits, checker=ck), ck))
+                rows.append(_row(p.name, retime(plan.path, limits, checker=ck), ck, plan.path))
                 if args.legacy:
-                    legacy.append(_row(p.name, retime(plan.path, limits, checker=ck, **LEGACY), ck))
+                    legacy.append(_row(p.name, retime(plan.path, limits, checker=ck, **LEGACY), ck, plan.path))
             bar.advance(task)
     load_after = os.getloadavg()
     rng = np.random.default_rng(args.seed)
