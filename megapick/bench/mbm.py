@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
 import time
 from pathlib import Path
 
@@ -144,17 +145,17 @@ def run(args: argparse.Namespace) -> int:
         "restart": args.restart,
         "simplify_time": args.simplify_time,
         "planners": {},
+        "loadavg_start": list(os.getloadavg()),
     }
-    checkers = {}
     invalid_reasons: dict[str, str] = {}
     for name in planners:
         rows = []
         with progress() as bar:
             task = bar.add_task(f"{name}", total=len(problems))
             for p in problems:
-                ck = checkers.get(p.name)
-                if ck is None:
-                    ck = checkers[p.name] = CollisionChecker(robot, p.world)
+                # one checker per query, dropped after it (700 kept alive held about 2 GB); the certified
+                # self-pair tables are shared per robot, so they stay warm across problems
+                ck = CollisionChecker(robot, p.world)
                 planner = make_planner(
                     name,
                     robot,
@@ -227,6 +228,13 @@ def run(args: argparse.Namespace) -> int:
             table,
         )
     out["invalid"] = invalid_reasons
+    out["loadavg_end"] = list(os.getloadavg())
+    console.print(
+        "load average (1/5/15 min) at start "
+        + "/".join(f"{x:.2f}" for x in out["loadavg_start"])
+        + ", at end "
+        + "/".join(f"{x:.2f}" for x in out["loadavg_end"])
+    )
     if args.checkers > 0:
         out["checkers"] = _checker_bench(robot, problems, args.checkers, args.seed)
     if invalid_reasons:
