@@ -8,7 +8,9 @@ Two backends answer the same questions:
 
 - ``"coal"`` (default, the faster one measured, see ``docs/planning-benchmarks.md``): the shapes are added
   to a copy of the robot's pinocchio ``GeometryModel`` and checked with ``pinocchio.computeCollisions``
-  (stop at the first collision) through a ``BroadPhaseManager_DynamicAABBTree``.
+  (stop at the first collision) behind a broad phase (pinocchio's ``BroadPhaseManager_NaiveCollisionManager``:
+  every pair of world AABBs is compared, which for the 20-30 geometries here is cheaper than maintaining coal's
+  dynamic AABB tree; see ``docs/planning-benchmarks.md``).
 - ``"fcl"``: python-fcl objects built from the same shapes (robot meshes re-read from their files), posed
   from pinocchio's forward kinematics, checked pair by pair behind a dynamic AABB tree.
 
@@ -498,7 +500,7 @@ class CollisionChecker:
         world: obstacles; later changes to it are picked up on the next query.
         backend: "coal" (pinocchio + coal, broad phase) or "fcl" (python-fcl).
         padding: safety margin (m) on pairs involving an obstacle, >= 0.
-        broadphase: use pinocchio's dynamic AABB tree (coal backend only; exact, 3-5x faster).
+        broadphase: cull pairs by world AABBs before the narrow phase (coal backend only; exact, 3-5x faster).
         certify: answer robot self pairs separated by at most two revolute joints from lazily filled,
             per-robot tables of joint-angle cells proven collision-free (coal backend only; exact: a cell not
             proven free falls back to the pair's own check; see ``_PairCertificate``).
@@ -657,7 +659,7 @@ class CollisionChecker:
         self._shapes = shapes
         self._manager = None
         if self.backend == "coal" and self.broadphase and self.padding == 0.0:
-            self._manager = pin.BroadPhaseManager_DynamicAABBTreeCollisionManager(robot.model, gm, gd_fast)
+            self._manager = pin.BroadPhaseManager_NaiveCollisionManager(robot.model, gm, gd_fast)
         if self.backend == "fcl":
             self._build_fcl()
         self._world_version = self.world.version
