@@ -178,7 +178,8 @@ def _near_contact_states(ck: CollisionChecker, robot: RobotModel, rng: np.random
 @pytest.mark.parametrize("padding", [0.0, 0.01])
 def test_certified_self_pairs_give_the_plain_answers(mbm_cage, padding: float) -> None:
     robot, prob = mbm_cage
-    plain = CollisionChecker(robot, prob.world, padding=padding, certify=False)
+    # the reference: every pair checked one by one (no broad phase, no certificates)
+    plain = CollisionChecker(robot, prob.world, padding=padding, certify=False, broadphase=False)
     fast = CollisionChecker(robot, prob.world, padding=padding)
     assert ("base_link", "upper_arm_link") in fast.certified_pairs() and plain.certified_pairs() == []
     rng = np.random.default_rng(11)
