@@ -25,6 +25,7 @@ COMMANDS = {
     "bench": "bench",
     "dataset": "dataset",
     "train-detector": "train_detector",
+    "train-classifier": "train_classifier",
 }
 
 

@@ -449,6 +449,12 @@ def save_sample(sample: Sample, out: Path) -> None:
     cv2.imwrite(str(stem) + ".png", cv2.cvtColor(sample.rgb, cv2.COLOR_RGB2BGR))
     d = np.nan_to_num(sample.depth / DEPTH_SCALE, nan=0.0)
     cv2.imwrite(str(stem) + "_depth.png", np.clip(np.rint(d), 0, 65535).astype(np.uint16))
+    if sample.segmentation is not None:
+        # instance masks: 1 + the block's index in ``blocks``, 0 elsewhere (table, robot, patches)
+        inst = np.zeros(sample.segmentation.shape, np.uint8)
+        for k, b in enumerate(sample.blocks[:254]):
+            inst[sample.segmentation == b.body] = k + 1
+        cv2.imwrite(str(stem) + "_seg.png", inst)
     rec = {
         "index": sample.index,
         "seed": sample.seed,
@@ -469,6 +475,7 @@ def load_sample(json_path: Path) -> Sample:
         raise MegapickError(f"frame {stem}: image files missing or unreadable")
     depth = draw.astype(np.float32) * DEPTH_SCALE
     depth[draw == 0] = np.nan
+    inst = cv2.imread(stem + "_seg.png", cv2.IMREAD_UNCHANGED) if Path(stem + "_seg.png").is_file() else None
     blocks = []
     for b in rec["blocks"]:
         b = dict(b)
@@ -476,6 +483,10 @@ def load_sample(json_path: Path) -> Sample:
         for k in ("position", "center", "color"):
             b[k] = tuple(b[k])
         blocks.append(BlockLabel(**b))
+    seg = None
+    if inst is not None:  # back to body ids (-1 elsewhere), as the generator gives it
+        ids = np.array([-1] + [b.body for b in blocks] + [-1] * (255 - len(blocks)), np.int32)
+        seg = ids[inst]
     return Sample(
         cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB),
         depth,
@@ -484,6 +495,7 @@ def load_sample(json_path: Path) -> Sample:
         blocks,
         rec["index"],
         rec["seed"],
+        seg,
     )
 
 

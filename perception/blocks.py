@@ -1,12 +1,14 @@
 """The one entry point of RGB-D block perception: ``BlockPerception.perceive(rgb, depth, camera, table_z)``.
 
-It runs the detector (:mod:`perception.detector`) on the frame and turns every detection into a
-block pose with :mod:`perception.pose` (class confirmed by the measured dimensions, position, yaw,
-resting face; duplicates merged, touching blocks separated).
+It runs the detector (:mod:`perception.detector`) on the frame, looks at every detected box again at
+full resolution with the crop classifier (:mod:`perception.classifier`: class and resting face), and
+turns every detection into a block pose with :mod:`perception.pose` (class confirmed by the measured
+dimensions, position, yaw, resting face; duplicates merged, touching blocks separated).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import time
@@ -23,6 +25,7 @@ log = logging.getLogger(__name__)
 
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 DEFAULT_WEIGHTS = WEIGHTS_DIR / "detector.pt"
+DEFAULT_CLASSIFIER = WEIGHTS_DIR / "classifier.pt"
 
 
 @dataclass(frozen=True)
@@ -92,10 +95,14 @@ class BlockPerception:
         pose_config: settings of the pose estimation.
         threads: torch threads for the detector (default 2).
         threshold: minimum detection score.
+        classifier: crop-classifier weights (default: the shipped ``perception/weights/classifier.pt``);
+            ``False`` runs without it (the detector's own class and face probabilities are used).
+        blend: weight of the classifier in the combined class/face probabilities (geometric blend
+            ``p_classifier**blend * p_detector**(1 - blend)``, renormalised); 1 uses the classifier alone.
 
     Raises:
-        PerceptionError: missing/corrupt weights (names the path), or ``class_dims`` that do not cover
-            the detector's classes.
+        PerceptionError: missing/corrupt weights (names the path), ``class_dims`` that do not cover
+            the detector's classes, or a classifier trained on other classes than the detector.
     """
 
     def __init__(
@@ -107,7 +114,10 @@ class BlockPerception:
         pose_config: PoseConfig | None = None,
         threads: int | None = 2,
         threshold: float = 0.3,
+        classifier: Path | bool | None = None,
+        blend: float = 1.0,
     ) -> None:
+        from perception.classifier import BlockClassifier
         from perception.detector import Detector
 
         if not class_dims:
@@ -121,6 +131,18 @@ class BlockPerception:
             recorded = shapes_from_record(load_record(path)) or {}
             derived = default_rest_shapes(class_dims)
             class_shapes = {c: recorded.get(c, derived[c]) for c in class_dims}
+        if not 0.0 <= blend <= 1.0:
+            raise PerceptionError(f"blend must be in [0, 1], got {blend}")
+        self.blend = float(blend)
+        self.classifier = None
+        if classifier is not False:
+            cpath = DEFAULT_CLASSIFIER if classifier in (None, True) else Path(classifier)
+            self.classifier = BlockClassifier.load(cpath)
+            if tuple(self.classifier.config.classes) != tuple(self.detector.config.classes):
+                raise PerceptionError(
+                    f"classifier {cpath} knows classes {list(self.classifier.config.classes)}, "
+                    f"the detector {list(self.detector.config.classes)}"
+                )
         self.class_dims = {k: tuple(float(v) for v in d) for k, d in class_dims.items()}
         self.pose = PoseEstimator(class_shapes, pose_config)
         self.last_timing: dict[str, float] = {}
@@ -148,11 +170,19 @@ class BlockPerception:
         t0 = time.perf_counter()
         height = height_map(depth, camera, table_z)
         dets = self.detector.detect(rgb, height if self.detector.config.use_depth else None)
+        t_det = time.perf_counter()
+        if self.classifier is not None and dets:
+            dets = self._reclassify(rgb, height, dets)
         t1 = time.perf_counter()
         cloud = None  # the pose step only needs the points inside the boxes
         results = self.pose.estimate(dets, cloud, camera, table_z, self.detector.config.classes, depth=depth)
         t2 = time.perf_counter()
-        self.last_timing = {"detect_s": t1 - t0, "pose_s": t2 - t1, "detections": float(len(dets))}
+        self.last_timing = {
+            "detect_s": t_det - t0,
+            "classify_s": t1 - t_det,
+            "pose_s": t2 - t1,
+            "detections": float(len(dets)),
+        }
         out = [
             BlockEstimate(
                 cls=r.cls,
@@ -169,3 +199,23 @@ class BlockPerception:
         ]
         out.sort(key=lambda e: -e.score)
         return out
+
+    def _reclassify(self, rgb: np.ndarray, height: np.ndarray, dets: list) -> list:
+        """Detections with class and face probabilities from the crop classifier (blended)."""
+        preds = self.classifier.predict(rgb, height, np.array([d.box for d in dets], dtype=float))
+        a = self.blend
+        out = []
+        for d, p in zip(dets, preds, strict=True):
+            pc = _blend(p.class_probs, d.class_probs, a)
+            pf = _blend(p.face_probs, d.face_probs, a)
+            cls = self.classifier.config.classes[int(np.argmax(pc))]
+            out.append(dataclasses.replace(d, cls=cls, class_probs=pc, face_probs=pf, up_dir=p.up_dir))
+        return out
+
+
+def _blend(p: np.ndarray, q: np.ndarray, a: float) -> np.ndarray:
+    """``p**a * q**(1 - a)``, renormalised (a = 1: p)."""
+    if a >= 1.0:
+        return np.asarray(p, dtype=float)
+    r = np.exp(a * np.log(np.asarray(p, dtype=float) + 1e-6) + (1 - a) * np.log(np.asarray(q, dtype=float) + 1e-6))
+    return r / r.sum()

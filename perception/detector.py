@@ -33,6 +33,7 @@ import torch.nn.functional as F  # noqa: N812
 from torch import nn
 
 from perception.errors import PerceptionError
+from perception.schedule import warmup_cosine
 
 log = logging.getLogger(__name__)
 
@@ -74,6 +75,8 @@ class Detection:
         class_probs: (C,) class probabilities at the peak (normalised heatmap values), in
             ``DetectorConfig.classes`` order.
         face_probs: (3,) probabilities of ``FACE_GROUPS``.
+        up_dir: (2,) image direction of a lying block's studs, or None (the detector does not
+            predict it; the crop classifier of ``perception.classifier`` fills it in).
     """
 
     box: tuple[float, float, float, float]
@@ -81,6 +84,7 @@ class Detection:
     score: float
     class_probs: np.ndarray
     face_probs: np.ndarray
+    up_dir: np.ndarray | None = None
 
 
 def _cbr(cin: int, cout: int, stride: int = 1) -> nn.Sequential:
@@ -444,14 +448,6 @@ def _crop_batch(
     return torch.from_numpy(np.stack(xs)), [torch.from_numpy(np.stack(a)) for a in tg]
 
 
-def _lr(base: float, progress: float) -> float:
-    """Linear warm-up over the first 5 %, then cosine decay to 5 % of ``base``."""
-    if progress < 0.05:
-        return base * (0.1 + 0.9 * progress / 0.05)
-    q = (progress - 0.05) / 0.95
-    return base * (0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * q)))
-
-
 @dataclass
 class TrainResult:
     """What :func:`train` did: the detector, steps, seconds, the loss history (per 50 steps) and the
@@ -510,7 +506,7 @@ def train(
             if recipe.time_limit:
                 progress = max(progress, (time.perf_counter() - t0) / recipe.time_limit)
             for g in opt.param_groups:
-                g["lr"] = _lr(recipe.lr, min(progress, 1.0))
+                g["lr"] = warmup_cosine(recipe.lr, min(progress, 1.0))
             out = model(x)
             loss, parts = detection_loss(out, tg, C)
             opt.zero_grad()

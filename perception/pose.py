@@ -23,7 +23,8 @@ Resting shapes: a block resting in a pose occupies an axis-aligned box (before y
 ``(fx, fy)`` and height ``h``; its frame origin (the centre of its bottom face) sits at ``origin_offset``
 from the box's ground-centre, before yaw. ``position`` reported is the block-frame origin (as the
 simulator's poses give it); ``center`` is the ground point under the box's centre (independent of how
-the block is flipped). Yaw is reported modulo the footprint's symmetry (pi, or pi/2 for a square).
+the block is flipped). Yaw is reported modulo the model's symmetry (pi, or pi/2 for a square footprint; 2 pi
+for an asymmetric model or a block lying on a side, whose origin is off the footprint's centre).
 """
 
 from __future__ import annotations
@@ -161,6 +162,7 @@ class DetectionLike(Protocol):
     score: float
     class_probs: np.ndarray
     face_probs: np.ndarray
+    # optional: ``up_dir`` (2,), the image direction of a lying block's studs (see perception.classifier)
 
 
 @dataclass(frozen=True)
@@ -188,6 +190,26 @@ class PoseConfig:
         iou_scale: among shapes of the same size, a silhouette IoU better by this much counts as
             much as a detector log-probability better by one.
         merge_fraction: centres closer than this fraction of the smaller footprint side are one block.
+        noise_gain: the tolerance ``dim_sigma`` of the footprint is combined (in quadrature) with this
+            many times the depth noise at the block's distance (``depth_sigma * z**2``).
+        height_noise_gain: the same for ``height_sigma``.
+        keep_fraction: connected regions of the block mask at least this fraction of the largest one
+            are kept (the rest is speckle or a neighbour's corner).
+        smooth_sigma: for the block mask only, the heights are smoothed with a Gaussian of this many
+            pixels (normalised over the pixels with depth) before thresholding: the sensor's depth noise
+            is independent per pixel and at the far end of the table (sigma 11-20 mm) as large as a
+            flat block's height; the measured top height uses the raw points. 0 turns it off.
+        coarse: fit on a quarter of the pixels first (down to 1 mm steps), then on all of them from
+            the starts whose coarse fit is within ``coarse_keep`` (IoU) of the best.
+        coarse_keep: see ``coarse``.
+        stud_nats: a fit whose studs point against the detection's ``up_dir`` (the image direction of
+            a lying block's +z axis, from the crop classifier) costs this many nats (times the
+            direction's confidence, its length), one at right angles half of it.
+        stud_confident: with a stud direction at least this long (confident), the starts whose studs
+            point the other way are not fitted.
+        prune_nats: among shapes of the same size, those whose prior (log-probability of class and face)
+            is more than this below the best one's are not fitted (they would need a silhouette IoU
+            better by ``prune_nats * iou_scale`` to win).
     """
 
     table_margin: float = 0.008
@@ -206,6 +228,15 @@ class PoseConfig:
     empty_weight: float = 0.15
     iou_scale: float = 0.02
     merge_fraction: float = 0.5
+    noise_gain: float = 3.0
+    height_noise_gain: float = 1.0
+    keep_fraction: float = 0.3
+    smooth_sigma: float = 0.0
+    coarse: bool = False
+    coarse_keep: float = 0.05
+    stud_nats: float = 3.0
+    stud_confident: float = 0.8
+    prune_nats: float = 4.6
 
 
 class PoseStatus(Enum):
@@ -270,32 +301,55 @@ def footprint_period(footprint: Sequence[float], tol: float = 0.004) -> float:
     return math.pi / 2 if abs(footprint[0] - footprint[1]) < tol else math.pi
 
 
+def _smooth_heights(h: np.ndarray, sigma: float) -> np.ndarray:
+    """Gaussian smoothing of a height image (H, W) with NaN holes (normalised convolution; holes stay
+    NaN)."""
+    valid = np.isfinite(h)
+    k = int(2 * math.ceil(2.5 * sigma) + 1)
+    num = cv2.GaussianBlur(np.where(valid, h, 0.0).astype(np.float32), (k, k), sigma)
+    den = cv2.GaussianBlur(valid.astype(np.float32), (k, k), sigma)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = num / den
+    out[~valid] = np.nan
+    return out
+
+
 def _asymmetric(pieces: Sequence[np.ndarray], tol: float = 0.002) -> bool:
     """True when the model is not symmetric under a half turn about the vertical (a piece off-centre)."""
     return any(float(np.linalg.norm(np.asarray(v)[:, :2].mean(axis=0))) > tol for v in pieces)
 
 
-def _hull_edges(uv: np.ndarray, kmax: int) -> tuple[np.ndarray, np.ndarray]:
+def _hull_edges(
+    uv: np.ndarray, kmax: int, order: tuple[np.ndarray, np.ndarray] | None = None
+) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
     """Inward unit normals (n, kmax, 2) and offsets (n, kmax) of the convex hulls of n point sets
     uv (n, k, 2) (edges repeated cyclically to fill ``kmax``): p is inside hull i when
-    ``nrm[i] . p - off[i] >= 0`` for all its edges."""
+    ``nrm[i] . p - off[i] >= 0`` for all its edges.
+
+    ``order``: the hulls' vertex order (start and end index of every edge, (n, kmax) each) from an
+    earlier call, for point sets that moved too little to change their hull (the neighbours of a
+    pattern-search point); computed with OpenCV when None. Returned as the third value.
+    """
     n = len(uv)
-    idx = np.empty((n, kmax), np.int64)
-    nxt = np.empty((n, kmax), np.int64)
-    f32 = uv.astype(np.float32)
-    ar = np.arange(kmax)
-    for i in range(n):
-        h = cv2.convexHull(f32[i], returnPoints=False).reshape(-1)
-        m = len(h)
-        idx[i] = h[ar % m]
-        nxt[i] = h[(ar + 1) % m]
+    if order is None:
+        idx = np.empty((n, kmax), np.int64)
+        nxt = np.empty((n, kmax), np.int64)
+        f32 = uv.astype(np.float32)
+        ar = np.arange(kmax)
+        for i in range(n):
+            h = cv2.convexHull(f32[i], returnPoints=False).reshape(-1)
+            m = len(h)
+            idx[i] = h[ar % m]
+            nxt[i] = h[(ar + 1) % m]
+    else:
+        idx, nxt = order
     hull = np.take_along_axis(uv, idx[..., None], axis=1)  # (n, kmax, 2)
     e = np.take_along_axis(uv, nxt[..., None], axis=1) - hull
     nrm = np.stack([-e[..., 1], e[..., 0]], axis=-1)
     nrm /= np.linalg.norm(nrm, axis=-1, keepdims=True) + 1e-12
     centre = hull.mean(axis=1, keepdims=True)
     nrm *= np.sign(np.sum((centre - hull) * nrm, axis=-1))[..., None]
-    return nrm, np.sum(hull * nrm, axis=-1)
+    return nrm, np.sum(hull * nrm, axis=-1), (idx, nxt)
 
 
 def _soft_iou_cost(
@@ -306,7 +360,8 @@ def _soft_iou_cost(
     cam: tuple,
     ramp: float = 1.0,
     empty_weight: float = 1.0,
-) -> np.ndarray:
+    orders: Sequence[tuple[np.ndarray, np.ndarray]] | None = None,
+) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
     """Negative soft IoU (n,) of the model at poses P (n, 3) = (x, y, yaw) with the observed mask.
 
     Args:
@@ -317,23 +372,29 @@ def _soft_iou_cost(
         ramp: width (px) of the linear edge ramp (the spacing of the sampled pixels keeps it smooth).
         empty_weight: weight of model pixels observed at table height (< 1: a lying block's open
             underside, which shows the table-level inner wall, costs less than a missed block pixel).
+        orders: per piece, the hull vertex order to reuse (see :func:`_hull_edges`), or None.
+
+    Returns:
+        The costs (n,) and, per piece, the hull vertex order used.
     """
     R, t, fx, fy, cx, cy = cam
     c, s = np.cos(P[:, 2])[:, None], np.sin(P[:, 2])[:, None]
     cov = np.zeros((len(P), len(pix)))
-    for v in pieces:
+    used = []
+    for j, v in enumerate(pieces):
         w = np.empty((len(P), len(v), 3))
         w[..., 0] = c * v[None, :, 0] - s * v[None, :, 1] + P[:, 0:1]
         w[..., 1] = s * v[None, :, 0] + c * v[None, :, 1] + P[:, 1:2]
         w[..., 2] = v[None, :, 2]
         pc = (w - t) @ R
         uv = np.stack([fx * pc[..., 0] / pc[..., 2] + cx, fy * pc[..., 1] / pc[..., 2] + cy], axis=-1)
-        nrm, off = _hull_edges(uv, len(v))  # (n, kmax, 2), (n, kmax)
+        nrm, off, order = _hull_edges(uv, len(v), None if orders is None else orders[j])
+        used.append(order)
         sd = (pix[None] @ nrm.transpose(0, 2, 1) - off[:, None, :]).min(axis=2)
         cov = np.maximum(cov, np.clip(sd / ramp + 0.5, 0.0, 1.0))
     inter = np.minimum(cov, obs[None]).sum(axis=1)
     union = inter + empty_weight * (cov.sum(axis=1) - inter) + (obs.sum() - inter)
-    return -inter / np.maximum(union, 1e-6)
+    return -inter / np.maximum(union, 1e-6), used
 
 
 _PATTERN = np.array(
@@ -352,27 +413,43 @@ def _pattern_search(
     step0: tuple[float, float, float] = (0.004, 0.004, math.radians(6.0)),
     ramp: float = 1.0,
     empty_weight: float = 1.0,
+    min_step: float = 2.5e-4,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Batched pattern search from each start in P0 (m, 3); returns the final poses (m, 3) and costs (m,)."""
+    """Batched pattern search from each start in P0 (m, 3) until the position step is below
+    ``min_step`` (m); returns the final poses (m, 3) and costs (m,)."""
     P = P0.astype(float).copy()
     step = np.tile(np.asarray(step0, dtype=float), (len(P), 1))
-    cost = _soft_iou_cost(P, pieces, pix, obs, cam, ramp, empty_weight)
+    cost, orders = _soft_iou_cost(P, pieces, pix, obs, cam, ramp, empty_weight)
     active = np.ones(len(P), bool)
     rounds = 0
+    k = len(_PATTERN)
     while active.any() and rounds < max_rounds:
         rounds += 1
         ids = np.nonzero(active)[0]
         cand = (P[ids, None, :] + _PATTERN[None] * step[ids, None, :]).reshape(-1, 3)
-        cc = _soft_iou_cost(cand, pieces, pix, obs, cam, ramp, empty_weight).reshape(len(ids), len(_PATTERN))
+        # the neighbours reuse their centre's hull order (a step of a few mm or degrees does not
+        # change which corners outline a piece); pattern row 0 is the centre itself
+        near = [(np.repeat(a[ids], k, axis=0), np.repeat(b[ids], k, axis=0)) for a, b in orders]
+        cc, _ = _soft_iou_cost(cand, pieces, pix, obs, cam, ramp, empty_weight, near)
+        cc = cc.reshape(len(ids), k)
         j = np.argmin(cc, axis=1)
+        moved = np.zeros(len(ids), bool)
         for row, i in enumerate(ids):
             if cc[row, j[row]] < cost[i] - 1e-9:
-                P[i] = cand[row * len(_PATTERN) + j[row]]
+                P[i] = cand[row * k + j[row]]
                 cost[i] = cc[row, j[row]]
+                moved[row] = True
             else:
                 step[i] /= 2
-                if step[i, 0] < 2.5e-4:
+                if step[i, 0] < min_step:
                     active[i] = False
+        if moved.any():  # exact cost and fresh hull order at the points that moved
+            mi = ids[moved]
+            cm, om = _soft_iou_cost(P[mi], pieces, pix, obs, cam, ramp, empty_weight)
+            cost[mi] = cm
+            for (a, b), (na, nb) in zip(orders, om, strict=True):
+                a[mi] = na
+                b[mi] = nb
     return P, cost
 
 
@@ -510,17 +587,23 @@ class PoseEstimator:
         u0, v0, u1, v1 = roi_box
         fail = PoseResult(PoseStatus.TOO_FEW_POINTS, det.cls, det.cls, float(det.score), box=tuple(det.box))
         hroi = roi[..., 2] - table_z
+        hm = _smooth_heights(hroi, cfg.smooth_sigma) if cfg.smooth_sigma > 0 else hroi  # for the mask only
         with np.errstate(invalid="ignore"):
-            block = (hroi > cfg.table_margin) & (hroi < cfg.max_height)
-            occluder = ~np.isfinite(hroi) | (hroi >= cfg.max_height)
+            block = (hm > cfg.table_margin) & (hm < cfg.max_height)
+            occluder = ~np.isfinite(hm) | (hm >= cfg.max_height)
         mine = owner[v0:v1, u0:u1] == i
         m = (mine & block).astype(np.uint8)
         m = cv2.medianBlur(m, 3) & block.astype(np.uint8)  # the median may switch on a pixel without depth
-        n, lab, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+        # regions: found on the mask with one-pixel gaps closed (a row of pixels without depth or a
+        # noisy low reading can cut a block in two); kept: the largest and those at least
+        # ``keep_fraction`` of its size (speckle and a neighbour's corner are smaller)
+        closed = cv2.morphologyEx(m, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+        n, lab, stats, _ = cv2.connectedComponentsWithStats(closed, connectivity=8)
         if n <= 1:
             return fail
-        k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
-        m = lab == k
+        areas = stats[1:, cv2.CC_STAT_AREA]
+        keep = 1 + np.nonzero(areas >= cfg.keep_fraction * areas.max())[0]
+        m = np.isin(lab, keep) & (m > 0)
         npx = int(m.sum())
         if npx < cfg.min_pixels:
             return PoseResult(
@@ -536,7 +619,9 @@ class PoseEstimator:
         h = hroi[m]
         top = float(np.percentile(h, cfg.height_percentile))
         centre0, axes, extents = self._footprint(pts, camera)
-        ranked = self._rank(det, names, top, extents)
+        zaxis = np.asarray(camera.T_world_cam)[:3, 2]
+        zc = float(np.median((pts - np.asarray(camera.position)[None, :]) @ zaxis))
+        ranked = self._rank(det, names, top, extents, cfg.depth_sigma * zc**2)
         prior, cls, shape = ranked[0]
         shape_name = shape.name
         long_yaw = math.atan2(axes[1, 0], axes[0, 0])
@@ -544,33 +629,43 @@ class PoseEstimator:
         yaw = long_yaw - (math.pi / 2 if shape.footprint[0] < shape.footprint[1] else 0.0)
         iou = 0.0
         if cfg.refine:
+            up_dir = getattr(det, "up_dir", None)
             dontcare = (~mine | occluder) & ~m
             # shapes of the same size and face group look alike to the depth (X1-Y2-Z2, its chamfer
             # and twin-fillet variants; a chamfer on its +x or -x side): let the silhouette decide
             # among them, with the detector's probabilities as a prior
             fp, hb = sorted(shape.footprint), shape.height
+            alike = [
+                (pr, c_name, q)
+                for pr, c_name, q in ranked
+                if q.group == shape.group
+                and abs(q.height - hb) <= 3e-3
+                and np.allclose(sorted(q.footprint), fp, atol=3e-3)
+            ]
+            # a hypothesis far less likely a priori could only win by a silhouette much better than
+            # the chosen one's; it is not fitted
+            top_prior = max(a[0] for a in alike)
+            alike = [a for a in alike if a[0] >= top_prior - cfg.prune_nats]
             best = None
-            for pr, c_name, q in ranked:
-                if q.group != shape.group or abs(q.height - hb) > 3e-3:
-                    continue
-                if not np.allclose(sorted(q.footprint), fp, atol=3e-3):
-                    continue
+            for pr, c_name, q in alike:
                 if best is None:
-                    q_fit, q_xy, q_yaw, q_iou = self._refine(
-                        m, dontcare, (u0, v0), centre0, long_yaw, [q], camera, table_z
+                    q_fit, q_xy, q_yaw, q_iou, q_adj = self._refine(
+                        m, dontcare, (u0, v0), centre0, long_yaw, [q], camera, table_z, up_dir=up_dir
                     )
                 else:  # start from the first fit: same footprint, so the same place and long axis
                     f0 = best[2].footprint
                     fitted_long = best[4] + (math.pi / 2 if f0[0] < f0[1] else 0.0)
-                    q_fit, q_xy, q_yaw, q_iou = self._refine(
-                        m, dontcare, (u0, v0), best[3], fitted_long, [q], camera, table_z, warm=True
+                    q_fit, q_xy, q_yaw, q_iou, q_adj = self._refine(
+                        m, dontcare, (u0, v0), best[3], fitted_long, [q], camera, table_z, warm=True, up_dir=up_dir
                     )
-                total = q_iou / cfg.iou_scale + pr
+                total = q_adj / cfg.iou_scale + pr
                 if best is None or total > best[0]:
                     best = (total, c_name, q_fit, q_xy, q_yaw, q_iou)
             _, cls, shape, xy, yaw, iou = best
             shape_name = shape.name
-        period = 2 * math.pi if _asymmetric(list(shape.model_pieces())) else footprint_period(shape.footprint)
+        lying = float(np.linalg.norm(shape.origin_offset[:2])) > 1e-4  # origin off-centre: a half turn differs
+        asym = lying or _asymmetric(list(shape.model_pieces()))
+        period = 2 * math.pi if asym else footprint_period(shape.footprint)
         yaw = wrap_angle(yaw % period)
         c, s = math.cos(yaw), math.sin(yaw)
         off = np.asarray(shape.origin_offset)
@@ -626,7 +721,7 @@ class PoseEstimator:
         return centre, v, ext
 
     def _rank(
-        self, det: DetectionLike, names: Sequence[str], top: float, extents: np.ndarray
+        self, det: DetectionLike, names: Sequence[str], top: float, extents: np.ndarray, noise: float = 0.0
     ) -> list[tuple[float, str, RestShape]]:
         """All (class, resting shape) hypotheses, best first, scored by the detector's log-probabilities
         of class and face group (weighted) and the match of the measured dimensions.
@@ -635,6 +730,9 @@ class PoseEstimator:
             (score, class name, shape) tuples; the score of the dimension-free part is the prior.
         """
         cfg = self.config
+        # the measured sizes are noisier where the depth is (far end of the table): widen the tolerances
+        hs = math.hypot(cfg.height_sigma, cfg.height_noise_gain * noise)
+        ds = math.hypot(cfg.dim_sigma, cfg.noise_gain * noise)
         probs = np.asarray(det.class_probs, dtype=float).reshape(-1)
         faces = np.asarray(det.face_probs, dtype=float).reshape(-1)
         out = []
@@ -645,9 +743,7 @@ class PoseEstimator:
             for shape in self.class_shapes[cname]:
                 fl, fs = max(shape.footprint), min(shape.footprint)
                 dim_cost = (
-                    ((top - shape.height) / cfg.height_sigma) ** 2
-                    + ((extents[0] - fl) / cfg.dim_sigma) ** 2
-                    + ((extents[1] - fs) / cfg.dim_sigma) ** 2
+                    ((top - shape.height) / hs) ** 2 + ((extents[0] - fl) / ds) ** 2 + ((extents[1] - fs) / ds) ** 2
                 )
                 pf = faces[FACE_GROUPS.index(shape.group)] if len(faces) == 3 else 1.0 / 3
                 prior = cfg.weight_detector * (math.log(pc + 1e-4) + math.log(pf + 1e-3))
@@ -668,7 +764,8 @@ class PoseEstimator:
         camera,
         table_z: float,
         warm: bool = False,
-    ) -> tuple[RestShape, np.ndarray, float, float]:
+        up_dir: np.ndarray | None = None,
+    ) -> tuple[RestShape, np.ndarray, float, float, float]:
         """Fit (x, y, yaw) of the candidate shapes to the observed mask (``warm``: the start is already
         a fit of a similar shape: small steps, no extra turns of the footprint).
 
@@ -677,18 +774,28 @@ class PoseEstimator:
         ``refine_pixels`` pixels. Search: a batched pattern search (the +-step neighbours of every
         start along x, y, yaw and a diagonal evaluated at once; the step halves when no neighbour is
         better). Every candidate starts from the measured long-axis direction and the turns its
-        symmetry cannot tell apart.
+        symmetry cannot tell apart. With ``up_dir`` (the predicted image direction of a lying
+        block's studs) a fit whose studs point the other way is charged ``stud_nats`` (in IoU units,
+        times ``iou_scale``) when the fits are compared.
 
         Returns:
-            (best shape, xy (2,), yaw, IoU).
+            (best shape, xy (2,), yaw, IoU, IoU less the stud-direction charge).
         """
         care = ~dontcare
         stride = max(1, int(math.ceil(math.sqrt(care.sum() / self.config.refine_pixels))))
-        sub = np.zeros_like(care)
-        sub[::stride, ::stride] = True
-        vv, uu = np.nonzero(care & sub)
-        pix = np.stack([uu + offset[0], vv + offset[1]], axis=1).astype(np.float64)
-        obs = mask[vv, uu].astype(np.float64)
+
+        def sampled(st: int) -> tuple[np.ndarray, np.ndarray]:
+            sub = np.zeros_like(care)
+            sub[::st, ::st] = True
+            vv, uu = np.nonzero(care & sub)
+            return np.stack([uu + offset[0], vv + offset[1]], axis=1).astype(np.float64), mask[vv, uu].astype(
+                np.float64
+            )
+
+        pix, obs = sampled(stride)
+        coarse = self.config.coarse and not warm
+        if coarse:
+            pix_c, obs_c = sampled(2 * stride)
         margin = self.config.table_margin
         cam = (
             np.asarray(camera.T_world_cam, dtype=float)[:3, :3],
@@ -716,20 +823,76 @@ class PoseEstimator:
                 starts = [yaw0, yaw0 + math.pi / 2]
             else:
                 starts = [yaw0]
-            if _asymmetric(pieces):
+            # a half turn matters when the model is asymmetric, and for a lying block whose studs'
+            # direction is predicted (the origin, its bottom face, is on the other side)
+            lying = float(np.linalg.norm(shape.origin_offset[:2])) > 1e-4
+            has_up = up_dir is not None and float(np.linalg.norm(up_dir)) > 1e-3
+            n_base = len(starts)
+            if _asymmetric(pieces) or (lying and has_up):
                 starts += [a + math.pi for a in starts]
             P = np.array([[xy0[0], xy0[1], a] for a in starts])
+            if len(P) > n_base and has_up and float(np.linalg.norm(up_dir)) >= self.config.stud_confident:
+                # a confident stud direction decides between each start and its half turn
+                ch = self._stud_charge(shape, P, up_dir, cam, table_z)
+                keep = [i if ch[i] <= ch[i + n_base] else i + n_base for i in range(n_base)]
+                P = P[keep]
             ew = self.config.empty_weight if shape.group != "upright" else 1.0
             step0 = (0.0015, 0.0015, math.radians(2.0)) if warm else (0.004, 0.004, math.radians(6.0))
             rounds = self.config.refine_iters // 2 if warm else self.config.refine_iters
+            if coarse:
+                # a quarter of the pixels down to 1 mm steps, then all of them from the best starts
+                Pc, cc = _pattern_search(
+                    P,
+                    pieces,
+                    pix_c,
+                    obs_c,
+                    cam,
+                    rounds,
+                    step0=step0,
+                    ramp=float(2 * stride),
+                    empty_weight=ew,
+                    min_step=1e-3,
+                )
+                cc = cc + self._stud_charge(shape, Pc, up_dir, cam, table_z)
+                P = Pc[cc <= cc.min() + self.config.coarse_keep]
+                step0 = (0.001, 0.001, math.radians(1.5))
+                rounds = max(4, rounds // 2)
             params, costs = _pattern_search(
                 P, pieces, pix, obs, cam, rounds, step0=step0, ramp=float(stride), empty_weight=ew
             )
-            k = int(np.argmin(costs))
-            if best is None or costs[k] < best[3]:
-                best = (shape, params[k, :2].copy(), float(params[k, 2]), float(costs[k]))
-        shape, xy, yaw, cost = best
-        return shape, xy, yaw, -cost
+            charged = costs + self._stud_charge(shape, params, up_dir, cam, table_z)
+            k = int(np.argmin(charged))
+            if best is None or charged[k] < best[4]:
+                best = (shape, params[k, :2].copy(), float(params[k, 2]), float(costs[k]), float(charged[k]))
+        shape, xy, yaw, cost, charged_cost = best
+        return shape, xy, yaw, -cost, -charged_cost
+
+    def _stud_charge(
+        self, shape: RestShape, params: np.ndarray, up_dir: np.ndarray | None, cam: tuple, table_z: float
+    ) -> np.ndarray:
+        """Cost (IoU units, (m,)) of fits ``params`` (m, 3) whose studs disagree with ``up_dir``."""
+        charge = np.zeros(len(params))
+        off = np.asarray(shape.origin_offset[:2], dtype=float)
+        conf = 0.0 if up_dir is None else float(np.linalg.norm(up_dir))
+        if conf < 1e-3 or np.linalg.norm(off) < 1e-4 or self.config.stud_nats <= 0:
+            return charge
+        R, t, fx, fy, cx, cy = cam
+        want = np.asarray(up_dir, dtype=float) / conf
+        for k, (x, y, yaw) in enumerate(params):
+            c, s_ = math.cos(yaw), math.sin(yaw)
+            d = -np.array([c * off[0] - s_ * off[1], s_ * off[0] + c * off[1]])  # origin -> box centre = +z
+            d /= np.linalg.norm(d)
+            p0 = np.array([x, y, table_z + shape.height / 2])
+            p1 = p0 + 0.02 * np.array([d[0], d[1], 0.0])
+            pc = (np.stack([p0, p1]) - t) @ R
+            uv = np.stack([fx * pc[:, 0] / pc[:, 2] + cx, fy * pc[:, 1] / pc[:, 2] + cy], axis=1)
+            img = uv[1] - uv[0]
+            n = float(np.linalg.norm(img))
+            if n < 1e-6:
+                continue
+            cos = float(img @ want) / n
+            charge[k] = self.config.stud_nats * self.config.iou_scale * min(conf, 1.0) * (1.0 - cos) / 2
+        return charge
 
     def _merge(self, results: list[PoseResult]) -> list[PoseResult]:
         ok = sorted((r for r in results if r.ok), key=lambda r: -r.score)

@@ -63,6 +63,12 @@ def test_files_round_trip(frames, tmp_path: Path) -> None:
     assert np.abs(back.depth[ok] - a.depth[ok]).max() < 1e-4  # 0.1 mm quantisation
     assert back.blocks == a.blocks
     assert np.allclose(back.camera.T_world_cam, a.camera.T_world_cam)
+    # instance masks: every block's pixels come back with its body id, nothing else does
+    assert back.segmentation is not None and a.blocks
+    for b in a.blocks:
+        assert np.array_equal(back.segmentation == b.body, a.segmentation == b.body), b.cls
+    bodies = [b.body for b in a.blocks]
+    assert not np.isin(back.segmentation[~np.isin(a.segmentation, bodies)], bodies).any()
 
 
 def test_refuses_a_tracked_folder_in_the_repo(repo: Path) -> None:

@@ -181,3 +181,33 @@ def test_misuse_raises() -> None:
     est = PoseEstimator(default_rest_shapes(DIMS))
     with pytest.raises(PerceptionError, match="cloud"):
         est.estimate([], np.zeros((10, 10)), camera(), TABLE_Z)
+
+
+@dataclass
+class StudDetection(FakeDetection):
+    up_dir: np.ndarray | None = None
+
+
+def test_stud_direction_decides_which_way_a_lying_block_faces(estimator: PoseEstimator) -> None:
+    """A plain box lying on a side looks the same both ways round; the predicted image direction of
+    its studs picks the side, and the origin (bottom-face centre) follows it."""
+    rng = np.random.default_rng(11)
+    cam = camera()
+    origin, Rb = box_pose("X1-Y2-Z2", 0.55, 0.45, 0.4, "side_x_pos")
+    depth = render_depth(cam, [("X1-Y2-Z2", origin, Rb)], 0.007, rng)
+    det = detection_for(cam, "X1-Y2-Z2", origin, Rb, "side")
+    centre = np.array([0.55, 0.45, TABLE_Z])  # box_pose puts the footprint's centre here
+    p0 = centre + np.array([0.0, 0.0, 0.031 / 2])
+    uv, _ = cam.project(np.array([p0, p0 + 0.02 * Rb[:, 2]]))
+    up = (uv[1] - uv[0]) / np.linalg.norm(uv[1] - uv[0])
+    cloud = cam.point_cloud(depth)
+    for sign in (1.0, -1.0):
+        d = StudDetection(det.box, det.cls, det.score, det.class_probs, det.face_probs, sign * up)
+        (r,) = estimator.estimate([d], cloud, cam, TABLE_Z, NAMES)
+        assert r.ok and r.resting.startswith("side_x")
+        assert np.linalg.norm(r.center[:2] - centre[:2]) < 0.003
+        if sign > 0:
+            assert np.linalg.norm(r.position - origin) < 0.003, (r.resting, r.position, origin)
+        else:  # the mirror image: the origin on the other side of the box centre
+            mirror = 2 * centre - origin
+            assert np.linalg.norm(r.position[:2] - mirror[:2]) < 0.003, (r.resting, r.position, mirror)

@@ -34,6 +34,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=HELD_OUT_SEED, help=f"dataset seed (default {HELD_OUT_SEED})")
     parser.add_argument("--json", type=Path, default=None, help="write the figures as JSON here")
     parser.add_argument("--weights", type=Path, default=None, help="detector weights (default: the shipped ones)")
+    parser.add_argument(
+        "--classifier", type=Path, default=None, help="crop-classifier weights (default: the shipped ones)"
+    )
+    parser.add_argument("--no-classifier", action="store_true", help="the detector's classes and faces only")
+    parser.add_argument("--blend", type=float, default=1.0, help="weight of the classifier against the detector")
     parser.add_argument("--out", type=Path, default=Path("runs/bench-perception"), help="folder of the confusion image")
 
 
@@ -108,8 +113,16 @@ def evaluate_files(detector: Any, files: Sequence[Path]) -> dict[str, Any]:
     }
 
 
-def benchmark(frames: int, seed: int, weights: Path | None = None, out_dir: Path | None = None) -> dict[str, Any]:
-    """Run the whole perception step on ``frames`` fresh frames of dataset ``seed``."""
+def benchmark(
+    frames: int,
+    seed: int,
+    weights: Path | None = None,
+    out_dir: Path | None = None,
+    classifier: Path | bool | None = None,
+    blend: float = 1.0,
+) -> dict[str, Any]:
+    """Run the whole perception step on ``frames`` fresh frames of dataset ``seed`` (``classifier``:
+    weights of the crop classifier, None the shipped ones, False none)."""
     from megapick.catalog import CATALOG
     from megapick.console import progress
     from megapick.dataset import iter_samples, label_edges
@@ -117,11 +130,11 @@ def benchmark(frames: int, seed: int, weights: Path | None = None, out_dir: Path
     from perception.detector import MatchStats
 
     dims = {n: tuple(c.size) for n, c in CATALOG.items()}
-    bp = BlockPerception(dims, weights)
+    bp = BlockPerception(dims, weights, classifier=classifier, blend=blend)
     classes = bp.detector.config.classes
     shapes = {n: {s.name: s for s in v} for n, v in bp.pose.class_shapes.items()}
     stats = MatchStats(classes)
-    lat, cpu, det_s, pos_err, yaw_err, face_ok = [], [], [], [], [], []
+    lat, cpu, det_s, cls_s, pos_err, yaw_err, face_ok = [], [], [], [], [], [], []
     up_ok = up_n = any_ok = any_n = 0
     with progress() as bar:
         task = bar.add_task(f"perception (seed {seed})", total=frames)
@@ -132,6 +145,7 @@ def benchmark(frames: int, seed: int, weights: Path | None = None, out_dir: Path
             lat.append(time.perf_counter() - t0)
             cpu.append(time.process_time() - c0)
             det_s.append(bp.last_timing.get("detect_s", 0.0))
+            cls_s.append(bp.last_timing.get("classify_s", 0.0))
             stats.add(
                 fi,
                 np.array([label_edges(b.box) for b in gts]).reshape(-1, 4),
@@ -175,6 +189,8 @@ def benchmark(frames: int, seed: int, weights: Path | None = None, out_dir: Path
         "latency_p95_ms": round(1000 * float(np.percentile(lat, 95)), 2),
         "latency_max_ms": round(1000 * float(np.max(lat)), 2),
         "detector_latency_median_ms": round(1000 * float(np.median(det_s)), 2),
+        "classifier_latency_median_ms": round(1000 * float(np.median(cls_s)), 2),
+        "classifier": bp.classifier is not None,
         "cpu_median_ms": round(1000 * float(np.median(cpu)), 2),
         "load_average": round(_load(), 2),
         "position_error_max_m": round(float(np.max(pos_err)), 5) if pos_err else None,
@@ -230,7 +246,8 @@ def run(args: argparse.Namespace) -> int:
         raise MegapickError(f"--frames must be at least 1, got {args.frames}")
     if args.seed in TRAIN_SEEDS:
         console.print(f"[yellow]warning:[/] seed {args.seed} was used for training; the figures are not held-out")
-    r = benchmark(args.frames, args.seed, args.weights, args.out)
+    classifier = False if args.no_classifier else args.classifier
+    r = benchmark(args.frames, args.seed, args.weights, args.out, classifier=classifier, blend=args.blend)
     print_table(
         f"perception: {args.frames} frames, seed {args.seed}, {r['instances']} instances",
         ["metric", "value", "target"],
@@ -249,6 +266,7 @@ def run(args: argparse.Namespace) -> int:
             ("latency p95 (ms)", r["latency_p95_ms"], ""),
             ("latency max (ms)", r["latency_max_ms"], ""),
             ("  of which detector, median (ms)", r["detector_latency_median_ms"], ""),
+            ("  of which crop classifier, median (ms)", r["classifier_latency_median_ms"], ""),
             ("CPU time per frame, median (ms)", r["cpu_median_ms"], ""),
             ("machine load average (1 min)", r["load_average"], ""),
         ],

@@ -1,0 +1,165 @@
+"""``megapick train-classifier``: train the crop classifier (class + resting face) on generated datasets (CPU)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+HELP = "train the crop classifier that re-checks each detection's class and face at full resolution (CPU)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--data", type=Path, action="append", required=True, help="dataset folder (repeat for several)")
+    parser.add_argument("--out", type=Path, default=Path("perception/weights/classifier.pt"), help="weights file")
+    parser.add_argument("--val", type=int, default=50, help="frames held out at the end of the FIRST folder")
+    parser.add_argument("--frames", type=int, default=0, help="train on only the first N training frames (0: all)")
+    parser.add_argument("--epochs", type=int, default=30)
+    parser.add_argument("--batch", type=int, default=128)
+    parser.add_argument("--lr", type=float, default=2e-3)
+    parser.add_argument("--crop", type=int, default=48, help="network input side (px)")
+    parser.add_argument("--width", type=int, default=16, help="channels of the first stage")
+    parser.add_argument("--rgb-only", action="store_true", help="no height channel (for the RGB vs RGB-D study)")
+    parser.add_argument("--jitters", type=int, default=3, help="jittered crops per labelled box")
+    parser.add_argument("--min-visible", type=float, default=0.25, help="skip instances seen less than this")
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--time-limit", type=float, default=0.0, help="stop training after this many seconds")
+
+
+def stud_direction(label, camera) -> tuple[float, float]:
+    """Unit image direction (du, dv) of a lying block's +z axis (its studs), (0, 0) for a block that is
+    upright or upside down or whose axis points (nearly) along the viewing ray."""
+    import numpy as np
+
+    from megapick.catalog import CATALOG
+
+    if not label.resting.startswith("side"):
+        return (0.0, 0.0)
+    pose = CATALOG[label.cls].resting_pose(label.resting)
+    c, s = np.cos(label.yaw), np.sin(label.yaw)
+    z = (np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ pose.rotation)[:, 2]
+    p0 = np.asarray(label.center, dtype=float) + np.array([0.0, 0.0, pose.height / 2])
+    uv, _ = camera.project(np.array([p0, p0 + 0.02 * z]))
+    d = uv[1] - uv[0]
+    n = float(np.linalg.norm(d))
+    return (float(d[0] / n), float(d[1] / n)) if n > 1.0 else (0.0, 0.0)
+
+
+def _crops(files, config, rng, jitters, min_visible, bar, label):
+    from megapick.dataset import label_edges, load_sample
+    from perception.classifier import CropSet, cut_crops
+    from perception.detector import height_map
+    from perception.pose import FACE_GROUPS, face_group
+
+    parts = []
+    task = bar.add_task(label, total=len(files))
+    for f in files:
+        s = load_sample(f)
+        keep = [
+            b for b in s.blocks if b.box is not None and b.cls in config.classes and b.visible_fraction >= min_visible
+        ]
+        if keep:
+            parts.append(
+                cut_crops(
+                    s.rgb,
+                    height_map(s.depth, s.camera, s.table_z),
+                    [label_edges(b.box) for b in keep],
+                    [config.classes.index(b.cls) for b in keep],
+                    [FACE_GROUPS.index(face_group(b.resting)) for b in keep],
+                    config,
+                    rng,
+                    jitters=jitters,
+                    up=[stud_direction(b, s.camera) for b in keep],
+                )
+            )
+        bar.advance(task)
+    return CropSet.concat(parts)
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from megapick.catalog import CLASS_NAMES
+    from megapick.console import console, print_table, progress
+    from megapick.dataset import dataset_files
+    from megapick.errors import MegapickError
+    from perception.classifier import ClassifierConfig, ClassifierTrainConfig, describe, train_classifier
+
+    folders = [dataset_files(d) for d in args.data]
+    if len(folders[0]) <= args.val:
+        raise MegapickError(f"{len(folders[0])} frames in {args.data[0]}: need more than --val {args.val}")
+    val_files = folders[0][len(folders[0]) - args.val :]
+    train_files = folders[0][: len(folders[0]) - args.val] + [f for fs in folders[1:] for f in fs]
+    if args.frames:
+        train_files = train_files[: args.frames]
+    config = ClassifierConfig(classes=tuple(CLASS_NAMES), crop=args.crop, width=args.width, use_depth=not args.rgb_only)
+    recipe = ClassifierTrainConfig(
+        epochs=args.epochs,
+        batch=args.batch,
+        lr=args.lr,
+        threads=args.threads,
+        seed=args.seed,
+        time_limit=args.time_limit,
+    )
+    rng = np.random.default_rng(args.seed)
+    with progress() as bar:
+        crops = _crops(train_files, config, rng, args.jitters, args.min_visible, bar, "cutting training crops")
+        val = _crops(val_files, config, np.random.default_rng(args.seed + 1), 1, args.min_visible, bar, "validation")
+        task = bar.add_task(f"training on {len(crops)} crops", total=None)
+        result = train_classifier(
+            crops, config, recipe, on_step=lambda s, n: bar.update(task, completed=s, total=n), validation=val
+        )
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    result.classifier.save(args.out)
+    last = result.history[-1]
+    index = {}
+    for d in args.data:
+        p = Path(d) / "index.json"
+        index[str(d)] = json.loads(p.read_text()).get("seed") if p.is_file() else None
+    record = {
+        "weights": args.out.name,
+        "created": time.strftime("%Y-%m-%d %H:%M:%S"),
+        "data": {
+            "folders": index,
+            "train_frames": len(train_files),
+            "val_frames": len(val_files),
+            "train_crops": len(crops),
+            "val_crops": len(val),
+        },
+        "classifier": asdict(config) | {"classes": list(config.classes)},
+        "recipe": asdict(recipe) | {"jitters": args.jitters, "min_visible": args.min_visible},
+        "command": "megapick train-classifier "
+        + " ".join(f"--data {d}" for d in args.data)
+        + " "
+        + " ".join(
+            (f"--{k.replace('_', '-')}" if v is True else f"--{k.replace('_', '-')} {v}")
+            for k, v in vars(args).items()
+            if k not in ("_run", "debug", "command", "data") and v is not False
+        ),
+        "training": describe(result),
+        "validation": {k: last[k] for k in ("class_accuracy", "face_accuracy", "up_accuracy") if k in last},
+    }
+    args.out.with_suffix(".json").write_text(json.dumps(record, indent=1))
+    print_table(
+        f"training: {result.steps} steps, {result.seconds:.0f} s",
+        ["epoch", "class loss", "face loss", "stud loss", "val class acc", "val face acc", "val stud dir acc"],
+        [
+            (
+                h["epoch"],
+                round(h["class"], 4),
+                round(h["face"], 4),
+                round(h["up"], 4),
+                h.get("class_accuracy"),
+                h.get("face_accuracy"),
+                h.get("up_accuracy"),
+            )
+            for h in result.history
+        ],
+    )
+    console.print(
+        f"weights: {args.out} ({args.out.stat().st_size / 1e6:.2f} MB), record: {args.out.with_suffix('.json')}"
+    )
+    return 0
