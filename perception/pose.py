@@ -236,7 +236,7 @@ class PoseConfig:
     coarse_keep: float = 0.05
     stud_nats: float = 3.0
     stud_confident: float = 0.8
-    prune_nats: float = 4.6
+    prune_nats: float = 2.3
 
 
 class PoseStatus(Enum):
@@ -379,7 +379,10 @@ def _soft_iou_cost(
     """
     R, t, fx, fy, cx, cy = cam
     c, s = np.cos(P[:, 2])[:, None], np.sin(P[:, 2])[:, None]
-    cov = np.zeros((len(P), len(pix)))
+    cov = np.zeros((len(P), len(pix)), np.float32)
+    pu = pix[:, 0].astype(np.float32)[None, :]
+    pv = pix[:, 1].astype(np.float32)[None, :]
+    obs = obs.astype(np.float32)
     used = []
     for j, v in enumerate(pieces):
         w = np.empty((len(P), len(v), 3))
@@ -390,15 +393,21 @@ def _soft_iou_cost(
         uv = np.stack([fx * pc[..., 0] / pc[..., 2] + cx, fy * pc[..., 1] / pc[..., 2] + cy], axis=-1)
         nrm, off, order = _hull_edges(uv, len(v), None if orders is None else orders[j])
         used.append(order)
-        sd = (pix[None] @ nrm.transpose(0, 2, 1) - off[:, None, :]).min(axis=2)
-        cov = np.maximum(cov, np.clip(sd / ramp + 0.5, 0.0, 1.0))
-    inter = np.minimum(cov, obs[None]).sum(axis=1)
-    union = inter + empty_weight * (cov.sum(axis=1) - inter) + (obs.sum() - inter)
+        # signed distance (px) to the nearest edge: a running minimum over the edges on (n, N) float32
+        # arrays (about 3x faster than a min-reduction over a short last axis; 1e-4 px is plenty)
+        n32, o32 = nrm.astype(np.float32), off.astype(np.float32)
+        sd = None
+        for e in range(n32.shape[1]):
+            d = pu * n32[:, e, 0:1] + pv * n32[:, e, 1:2] - o32[:, e : e + 1]
+            sd = d if sd is None else np.minimum(sd, d, out=sd)
+        cov = np.maximum(cov, np.clip(sd / np.float32(ramp) + np.float32(0.5), 0.0, 1.0))
+    inter = np.minimum(cov, obs[None]).sum(axis=1, dtype=np.float64)
+    union = inter + empty_weight * (cov.sum(axis=1, dtype=np.float64) - inter) + (obs.sum() - inter)
     return -inter / np.maximum(union, 1e-6), used
 
 
-_PATTERN = np.array(
-    [[0, 0, 0], [1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1], [1, 1, 0], [-1, -1, 0]],
+_PATTERN = np.array(  # the moves of one pattern-search round (the current point's cost is known)
+    [[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1], [1, 1, 0], [-1, -1, 0]],
     dtype=float,
 )
 
@@ -428,7 +437,7 @@ def _pattern_search(
         ids = np.nonzero(active)[0]
         cand = (P[ids, None, :] + _PATTERN[None] * step[ids, None, :]).reshape(-1, 3)
         # the neighbours reuse their centre's hull order (a step of a few mm or degrees does not
-        # change which corners outline a piece); pattern row 0 is the centre itself
+        # change which corners outline a piece)
         near = [(np.repeat(a[ids], k, axis=0), np.repeat(b[ids], k, axis=0)) for a, b in orders]
         cc, _ = _soft_iou_cost(cand, pieces, pix, obs, cam, ramp, empty_weight, near)
         cc = cc.reshape(len(ids), k)

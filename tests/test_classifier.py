@@ -170,7 +170,7 @@ def test_shipped_classifier_on_true_boxes() -> None:
 
 
 CLASS_FLOOR = 0.85
-FACE_FLOOR = 0.85
+FACE_FLOOR = 0.9  # validation crops (seed 1, last 50 frames): face 0.99, class 0.95
 
 
 def test_learning_rate_schedule() -> None:

@@ -207,5 +207,5 @@ def test_block_perception_bad_weights(tmp_path: Path) -> None:
         BlockPerception({"X1-Y1-Z2": (0.031, 0.031, 0.057)}, tmp_path / "missing.pt")
 
 
-RECALL_FLOOR = 0.68  # bench (seed 9001, 20 frames): recall 0.76
-CLASS_FLOOR = 0.72  # bench: class accuracy 0.79 (any pose)
+RECALL_FLOOR = 0.85  # bench (seed 9001, 40 frames, with the crop classifier): recall 0.96
+CLASS_FLOOR = 0.88  # bench: class accuracy 0.957 (any pose)

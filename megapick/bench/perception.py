@@ -137,8 +137,15 @@ def benchmark(
     lat, cpu, det_s, cls_s, pos_err, yaw_err, face_ok = [], [], [], [], [], [], []
     up_ok = up_n = any_ok = any_n = 0
     with progress() as bar:
-        task = bar.add_task(f"perception (seed {seed})", total=frames)
-        for fi, s in enumerate(iter_samples(seed, frames)):
+        # all frames are rendered first: the renderer's worker threads must not run beside the timed step
+        task = bar.add_task(f"rendering (seed {seed})", total=frames)
+        samples = []
+        for s in iter_samples(seed, frames):
+            s.segmentation = None
+            samples.append(s)
+            bar.advance(task)
+        task = bar.add_task("perception", total=frames)
+        for fi, s in enumerate(samples):
             gts = [b for b in s.blocks if b.box is not None]
             t0, c0 = time.perf_counter(), time.process_time()
             est = bp.perceive(s.rgb, s.depth, s.camera, s.table_z)
