@@ -374,11 +374,12 @@ def train_classifier(
     recipe: ClassifierTrainConfig,
     on_step: Callable[[int, int], None] | None = None,
     validation: CropSet | None = None,
+    init: BlockClassifier | None = None,
 ) -> ClassifierTrainResult:
-    """Train a crop classifier (see :class:`ClassifierTrainConfig`).
+    """Train a crop classifier (see :class:`ClassifierTrainConfig`); ``init``: start from its weights.
 
     Raises:
-        PerceptionError: no crops, or crops of another size than ``config.crop``.
+        PerceptionError: no crops, crops of another size than ``config.crop``, or ``init`` with another config.
     """
     if len(crops) == 0:
         raise PerceptionError("no training crops")
@@ -390,6 +391,10 @@ def train_classifier(
     torch.set_num_threads(recipe.threads)
     gen = torch.Generator().manual_seed(recipe.seed)
     model = CropNet(config)
+    if init is not None:
+        if init.config != config:
+            raise PerceptionError(f"initial weights have config {init.config}, training asks for {config}")
+        model.load_state_dict(init.model.state_dict())
     opt = torch.optim.AdamW(model.parameters(), lr=recipe.lr, weight_decay=recipe.weight_decay)
     C = len(config.classes)
     n = len(crops)

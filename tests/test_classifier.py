@@ -96,6 +96,10 @@ def test_training_rejects_bad_crops() -> None:
     )
     with pytest.raises(PerceptionError, match="no training crops"):
         train_classifier(empty, cfg, ClassifierTrainConfig(epochs=1))
+    other = BlockClassifier(CropNet(ClassifierConfig(classes=CLASSES, crop=24, width=4)))
+    ok = CropSet(np.zeros((2, 5, 24, 24), np.float16), np.zeros((2, 3), np.float32), np.zeros(2, int), np.zeros(2, int))
+    with pytest.raises(PerceptionError, match="initial weights"):
+        train_classifier(ok, cfg, ClassifierTrainConfig(epochs=1), init=other)
     wrong = CropSet(
         np.zeros((2, 5, 16, 16), np.float16), np.zeros((2, 3), np.float32), np.zeros(2, int), np.zeros(2, int)
     )

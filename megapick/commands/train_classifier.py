@@ -27,6 +27,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--time-limit", type=float, default=0.0, help="stop training after this many seconds")
+    parser.add_argument("--init", type=Path, default=None, help="start from these weights (continue a training)")
 
 
 def stud_direction(label, camera) -> tuple[float, float]:
@@ -86,7 +87,13 @@ def run(args: argparse.Namespace) -> int:
     from megapick.console import console, print_table, progress
     from megapick.dataset import dataset_files
     from megapick.errors import MegapickError
-    from perception.classifier import ClassifierConfig, ClassifierTrainConfig, describe, train_classifier
+    from perception.classifier import (
+        BlockClassifier,
+        ClassifierConfig,
+        ClassifierTrainConfig,
+        describe,
+        train_classifier,
+    )
 
     folders = [dataset_files(d) for d in args.data]
     if len(folders[0]) <= args.val:
@@ -109,8 +116,14 @@ def run(args: argparse.Namespace) -> int:
         crops = _crops(train_files, config, rng, args.jitters, args.min_visible, bar, "cutting training crops")
         val = _crops(val_files, config, np.random.default_rng(args.seed + 1), 1, args.min_visible, bar, "validation")
         task = bar.add_task(f"training on {len(crops)} crops", total=None)
+        init = BlockClassifier.load(args.init) if args.init is not None else None
         result = train_classifier(
-            crops, config, recipe, on_step=lambda s, n: bar.update(task, completed=s, total=n), validation=val
+            crops,
+            config,
+            recipe,
+            on_step=lambda s, n: bar.update(task, completed=s, total=n),
+            validation=val,
+            init=init,
         )
     args.out.parent.mkdir(parents=True, exist_ok=True)
     result.classifier.save(args.out)
@@ -140,6 +153,11 @@ def run(args: argparse.Namespace) -> int:
             if k not in ("_run", "debug", "command", "data") and v is not False
         ),
         "training": describe(result),
+        "initialised_from": (
+            json.loads(args.init.with_suffix(".json").read_text())
+            if args.init is not None and args.init.with_suffix(".json").is_file()
+            else None
+        ),
         "validation": {k: last[k] for k in ("class_accuracy", "face_accuracy", "up_accuracy") if k in last},
     }
     args.out.with_suffix(".json").write_text(json.dumps(record, indent=1))
