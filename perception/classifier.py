@@ -33,15 +33,13 @@ import torch
 import torch.nn.functional as F  # noqa: N812
 from torch import nn
 
+from perception.detector import FACE_GROUPS, HEIGHT_CLIP, HEIGHT_SCALE  # the same input encoding
 from perception.errors import PerceptionError
 from perception.schedule import warmup_cosine
 
 log = logging.getLogger(__name__)
 
-FACE_GROUPS = ("upright", "upside_down", "side")
-HEIGHT_SCALE = 0.05  # m per unit of the height channel
-HEIGHT_CLIP = (-0.02, 0.16)  # m
-N_SCALARS = 3
+N_SCALARS = 3  # box log width, log height, image row
 
 
 @dataclass(frozen=True)

@@ -87,6 +87,12 @@ class RestShape:
     def group(self) -> str:
         return face_group(self.name)
 
+    @property
+    def off_centre(self) -> bool:
+        """The origin (bottom-face centre) is off the footprint's centre: a block lying on a side, whose
+        half turn is another pose."""
+        return float(np.linalg.norm(self.origin_offset[:2])) > 1e-4
+
 
 def _rot_x(a: float) -> np.ndarray:
     c, s = math.cos(a), math.sin(a)
@@ -199,9 +205,6 @@ class PoseConfig:
             pixels (normalised over the pixels with depth) before thresholding: the sensor's depth noise
             is independent per pixel and at the far end of the table (sigma 11-20 mm) as large as a
             flat block's height; the measured top height uses the raw points. 0 turns it off.
-        coarse: fit on a quarter of the pixels first (down to 1 mm steps), then on all of them from
-            the starts whose coarse fit is within ``coarse_keep`` (IoU) of the best.
-        coarse_keep: see ``coarse``.
         stud_nats: a fit whose studs point against the detection's ``up_dir`` (the image direction of
             a lying block's +z axis, from the crop classifier) costs this many nats (times the
             direction's confidence, its length), one at right angles half of it.
@@ -232,8 +235,6 @@ class PoseConfig:
     height_noise_gain: float = 1.0
     keep_fraction: float = 0.3
     smooth_sigma: float = 0.0
-    coarse: bool = False
-    coarse_keep: float = 0.05
     stud_nats: float = 3.0
     stud_confident: float = 0.8
     prune_nats: float = 2.3
@@ -422,10 +423,9 @@ def _pattern_search(
     step0: tuple[float, float, float] = (0.004, 0.004, math.radians(6.0)),
     ramp: float = 1.0,
     empty_weight: float = 1.0,
-    min_step: float = 2.5e-4,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Batched pattern search from each start in P0 (m, 3) until the position step is below
-    ``min_step`` (m); returns the final poses (m, 3) and costs (m,)."""
+    """Batched pattern search from each start in P0 (m, 3) until the position step is below 0.25 mm;
+    returns the final poses (m, 3) and costs (m,)."""
     P = P0.astype(float).copy()
     step = np.tile(np.asarray(step0, dtype=float), (len(P), 1))
     cost, orders = _soft_iou_cost(P, pieces, pix, obs, cam, ramp, empty_weight)
@@ -450,7 +450,7 @@ def _pattern_search(
                 moved[row] = True
             else:
                 step[i] /= 2
-                if step[i, 0] < min_step:
+                if step[i, 0] < 2.5e-4:
                     active[i] = False
         if moved.any():  # exact cost and fresh hull order at the points that moved
             mi = ids[moved]
@@ -627,9 +627,7 @@ class PoseEstimator:
         pts = roi[m]
         h = hroi[m]
         top = float(np.percentile(h, cfg.height_percentile))
-        centre0, axes, extents = self._footprint(pts, camera)
-        zaxis = np.asarray(camera.T_world_cam)[:3, 2]
-        zc = float(np.median((pts - np.asarray(camera.position)[None, :]) @ zaxis))
+        centre0, axes, extents, zc = self._footprint(pts, camera)
         ranked = self._rank(det, names, top, extents, cfg.depth_sigma * zc**2)
         prior, cls, shape = ranked[0]
         shape_name = shape.name
@@ -672,8 +670,7 @@ class PoseEstimator:
                     best = (total, c_name, q_fit, q_xy, q_yaw, q_iou)
             _, cls, shape, xy, yaw, iou = best
             shape_name = shape.name
-        lying = float(np.linalg.norm(shape.origin_offset[:2])) > 1e-4  # origin off-centre: a half turn differs
-        asym = lying or _asymmetric(list(shape.model_pieces()))
+        asym = shape.off_centre or _asymmetric(list(shape.model_pieces()))
         period = 2 * math.pi if asym else footprint_period(shape.footprint)
         yaw = wrap_angle(yaw % period)
         c, s = math.cos(yaw), math.sin(yaw)
@@ -698,8 +695,9 @@ class PoseEstimator:
             reason="" if cls == det.cls else f"class corrected from {det.cls} by the measured dimensions",
         )
 
-    def _footprint(self, pts: np.ndarray, camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Top-view centre (2,), principal axes (2, 2) (columns; long first) and extents (long, short) (m)."""
+    def _footprint(self, pts: np.ndarray, camera) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        """Top-view centre (2,), principal axes (2, 2) (columns; long first), extents (long, short) (m)
+        and the points' median depth along the optical axis (m)."""
         xy = pts[:, :2]
         c = np.median(xy, axis=0)
         cov = np.cov((xy - c).T) if len(xy) > 2 else np.eye(2) * 1e-6
@@ -727,7 +725,7 @@ class PoseEstimator:
         if ext[1] > ext[0]:
             ext = ext[::-1]
             v = v[:, ::-1]
-        return centre, v, ext
+        return centre, v, ext, float(np.median(zc))
 
     def _rank(
         self, det: DetectionLike, names: Sequence[str], top: float, extents: np.ndarray, noise: float = 0.0
@@ -792,19 +790,11 @@ class PoseEstimator:
         """
         care = ~dontcare
         stride = max(1, int(math.ceil(math.sqrt(care.sum() / self.config.refine_pixels))))
-
-        def sampled(st: int) -> tuple[np.ndarray, np.ndarray]:
-            sub = np.zeros_like(care)
-            sub[::st, ::st] = True
-            vv, uu = np.nonzero(care & sub)
-            return np.stack([uu + offset[0], vv + offset[1]], axis=1).astype(np.float64), mask[vv, uu].astype(
-                np.float64
-            )
-
-        pix, obs = sampled(stride)
-        coarse = self.config.coarse and not warm
-        if coarse:
-            pix_c, obs_c = sampled(2 * stride)
+        sub = np.zeros_like(care)
+        sub[::stride, ::stride] = True
+        vv, uu = np.nonzero(care & sub)
+        pix = np.stack([uu + offset[0], vv + offset[1]], axis=1).astype(np.float64)
+        obs = mask[vv, uu].astype(np.float64)
         margin = self.config.table_margin
         cam = (
             np.asarray(camera.T_world_cam, dtype=float)[:3, :3],
@@ -834,10 +824,9 @@ class PoseEstimator:
                 starts = [yaw0]
             # a half turn matters when the model is asymmetric, and for a lying block whose studs'
             # direction is predicted (the origin, its bottom face, is on the other side)
-            lying = float(np.linalg.norm(shape.origin_offset[:2])) > 1e-4
             has_up = up_dir is not None and float(np.linalg.norm(up_dir)) > 1e-3
             n_base = len(starts)
-            if _asymmetric(pieces) or (lying and has_up):
+            if _asymmetric(pieces) or (shape.off_centre and has_up):
                 starts += [a + math.pi for a in starts]
             P = np.array([[xy0[0], xy0[1], a] for a in starts])
             if len(P) > n_base and has_up and float(np.linalg.norm(up_dir)) >= self.config.stud_confident:
@@ -848,24 +837,6 @@ class PoseEstimator:
             ew = self.config.empty_weight if shape.group != "upright" else 1.0
             step0 = (0.0015, 0.0015, math.radians(2.0)) if warm else (0.004, 0.004, math.radians(6.0))
             rounds = self.config.refine_iters // 2 if warm else self.config.refine_iters
-            if coarse:
-                # a quarter of the pixels down to 1 mm steps, then all of them from the best starts
-                Pc, cc = _pattern_search(
-                    P,
-                    pieces,
-                    pix_c,
-                    obs_c,
-                    cam,
-                    rounds,
-                    step0=step0,
-                    ramp=float(2 * stride),
-                    empty_weight=ew,
-                    min_step=1e-3,
-                )
-                cc = cc + self._stud_charge(shape, Pc, up_dir, cam, table_z)
-                P = Pc[cc <= cc.min() + self.config.coarse_keep]
-                step0 = (0.001, 0.001, math.radians(1.5))
-                rounds = max(4, rounds // 2)
             params, costs = _pattern_search(
                 P, pieces, pix, obs, cam, rounds, step0=step0, ramp=float(stride), empty_weight=ew
             )
@@ -883,7 +854,7 @@ class PoseEstimator:
         charge = np.zeros(len(params))
         off = np.asarray(shape.origin_offset[:2], dtype=float)
         conf = 0.0 if up_dir is None else float(np.linalg.norm(up_dir))
-        if conf < 1e-3 or np.linalg.norm(off) < 1e-4 or self.config.stud_nats <= 0:
+        if conf < 1e-3 or not shape.off_centre or self.config.stud_nats <= 0:
             return charge
         R, t, fx, fy, cx, cy = cam
         want = np.asarray(up_dir, dtype=float) / conf
