@@ -208,6 +208,8 @@ class PoseConfig:
         stud_nats: a fit whose studs point against the detection's ``up_dir`` (the image direction of
             a lying block's +z axis, from the crop classifier) costs this many nats (times the
             direction's confidence, its length), one at right angles half of it.
+        yaw_scan: before the fit, this many yaws over the model's period are scored at the start position;
+            the best is added as a start when no start is within 15 deg of it (0: off).
         stud_confident: with a stud direction at least this long (confident), the starts whose studs
             point the other way are not fitted.
         prune_nats: among shapes of the same size, those whose prior (log-probability of class and face)
@@ -237,6 +239,7 @@ class PoseConfig:
     smooth_sigma: float = 0.0
     stud_nats: float = 3.0
     stud_confident: float = 0.8
+    yaw_scan: int = 12
     prune_nats: float = 2.3
 
 
@@ -835,6 +838,19 @@ class PoseEstimator:
                 keep = [i if ch[i] <= ch[i + n_base] else i + n_base for i in range(n_base)]
                 P = P[keep]
             ew = self.config.empty_weight if shape.group != "upright" else 1.0
+            if not warm and self.config.yaw_scan > 0:
+                # the measured long axis can be far off (a partly hidden block): scan the yaw at the start
+                # position in one batched evaluation and add the best scanned yaw as a start when it is
+                # not near one already
+                period = 2 * math.pi if (_asymmetric(pieces) or shape.off_centre) else math.pi
+                scan = yaw0 + np.arange(self.config.yaw_scan) * period / self.config.yaw_scan
+                S = np.column_stack([np.full(len(scan), xy0[0]), np.full(len(scan), xy0[1]), scan])
+                sc, _ = _soft_iou_cost(S, pieces, pix, obs, cam, float(stride), ew)
+                sc = sc + self._stud_charge(shape, S, up_dir, cam, table_z)
+                a = float(scan[int(np.argmin(sc))])
+                near = [abs(wrap_angle(a - b)) < math.radians(15.0) for b in P[:, 2]]
+                if not any(near):
+                    P = np.vstack([P, [xy0[0], xy0[1], a]])
             step0 = (0.0015, 0.0015, math.radians(2.0)) if warm else (0.004, 0.004, math.radians(6.0))
             rounds = self.config.refine_iters // 2 if warm else self.config.refine_iters
             params, costs = _pattern_search(
