@@ -211,3 +211,29 @@ def test_stud_direction_decides_which_way_a_lying_block_faces(estimator: PoseEst
         else:  # the mirror image: the origin on the other side of the box centre
             mirror = 2 * centre - origin
             assert np.linalg.norm(r.position[:2] - mirror[:2]) < 0.003, (r.resting, r.position, mirror)
+
+
+@pytest.mark.parametrize("scan", [12, 0])
+def test_yaw_scan_recovers_from_a_wrong_long_axis(monkeypatch: pytest.MonkeyPatch, scan: int) -> None:
+    """When the measured long axis is far off (as for a partly hidden block), the yaw scan puts a start
+    near the block's yaw. With a search budget too short to turn that far (3 rounds of at most 6 deg),
+    the fit without the scan stays wrong (the case that must fail)."""
+    from perception.pose import PoseConfig
+
+    est = PoseEstimator(default_rest_shapes(DIMS), PoseConfig(yaw_scan=scan, refine_iters=3))
+    real = PoseEstimator._footprint
+
+    def skewed(self, pts, camera):
+        centre, axes, ext, zc = real(self, pts, camera)
+        c, s = math.cos(math.radians(90)), math.sin(math.radians(90))
+        return centre, np.array([[c, -s], [s, c]]) @ axes, ext, zc
+
+    monkeypatch.setattr(PoseEstimator, "_footprint", skewed)
+    rng = np.random.default_rng(13)
+    cam = camera()
+    origin, Rb = box_pose("X1-Y4-Z2", 0.5, 0.45, 0.3, "upright")
+    depth = render_depth(cam, [("X1-Y4-Z2", origin, Rb)], 0.007, rng)
+    det = detection_for(cam, "X1-Y4-Z2", origin, Rb, "upright")
+    (r,) = est.estimate([det], cam.point_cloud(depth), cam, TABLE_Z, NAMES)
+    good = math.degrees(yaw_error(r.yaw, 0.3, math.pi)) < 2.0 and np.linalg.norm(r.center[:2] - [0.5, 0.45]) < 0.003
+    assert good == (scan > 0), (scan, r.yaw, r.center)
