@@ -422,6 +422,21 @@ def _label(b: dict[str, Any], seg: np.ndarray, camera) -> BlockLabel:
     )
 
 
+def stud_direction(label, camera) -> tuple[float, float]:
+    """Unit image direction (du, dv) of a lying block's +z axis (its studs), (0, 0) for a block that is
+    upright or upside down or whose axis points (nearly) along the viewing ray."""
+    if not label.resting.startswith("side"):
+        return (0.0, 0.0)
+    pose = CATALOG[label.cls].resting_pose(label.resting)
+    c, s = np.cos(label.yaw), np.sin(label.yaw)
+    z = (np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ pose.rotation)[:, 2]
+    p0 = np.asarray(label.center, dtype=float) + np.array([0.0, 0.0, pose.height / 2])
+    uv, _ = camera.project(np.array([p0, p0 + 0.02 * z]))
+    d = uv[1] - uv[0]
+    n = float(np.linalg.norm(d))
+    return (float(d[0] / n), float(d[1] / n)) if n > 1.0 else (0.0, 0.0)
+
+
 # --- files -------------------------------------------------------------------------------------
 def camera_record(camera) -> dict[str, Any]:
     return {

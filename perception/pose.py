@@ -829,7 +829,8 @@ class PoseEstimator:
             # direction is predicted (the origin, its bottom face, is on the other side)
             has_up = up_dir is not None and float(np.linalg.norm(up_dir)) > 1e-3
             n_base = len(starts)
-            if _asymmetric(pieces) or (shape.off_centre and has_up):
+            asym = _asymmetric(pieces)
+            if asym or (shape.off_centre and has_up):
                 starts += [a + math.pi for a in starts]
             P = np.array([[xy0[0], xy0[1], a] for a in starts])
             if len(P) > n_base and has_up and float(np.linalg.norm(up_dir)) >= self.config.stud_confident:
@@ -842,7 +843,7 @@ class PoseEstimator:
                 # the measured long axis can be far off (a partly hidden block): scan the yaw at the start
                 # position in one batched evaluation and add the best scanned yaw as a start when it is
                 # not near one already
-                period = 2 * math.pi if (_asymmetric(pieces) or shape.off_centre) else math.pi
+                period = 2 * math.pi if (asym or shape.off_centre) else math.pi
                 scan = yaw0 + np.arange(self.config.yaw_scan) * period / self.config.yaw_scan
                 S = np.column_stack([np.full(len(scan), xy0[0]), np.full(len(scan), xy0[1]), scan])
                 sc, _ = _soft_iou_cost(S, pieces, pix, obs, cam, float(stride), ew)

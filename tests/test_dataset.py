@@ -80,3 +80,21 @@ def test_refuses_a_tracked_folder_in_the_repo(repo: Path) -> None:
 def test_bad_config_raises() -> None:
     with pytest.raises(MegapickError, match="min_blocks"):
         DatasetConfig(min_blocks=5, max_blocks=2)
+
+
+def test_stud_direction_labels(frames) -> None:
+    """A lying block's label is a unit image direction that turns round with a half turn of the block;
+    upright and upside-down blocks get none."""
+    import dataclasses
+
+    from megapick.dataset import stud_direction
+
+    a = frames[0]
+    base = a.blocks[0]
+    for yaw in (0.0, 0.7, 2.0):
+        up = dataclasses.replace(base, cls="X1-Y2-Z2", resting="upright", yaw=yaw)
+        assert stud_direction(up, a.camera) == (0.0, 0.0)
+        d1 = np.array(stud_direction(dataclasses.replace(up, resting="side_x_pos"), a.camera))
+        d2 = np.array(stud_direction(dataclasses.replace(up, resting="side_x_pos", yaw=yaw + np.pi), a.camera))
+        assert np.linalg.norm(d1) == pytest.approx(1.0, abs=1e-9)
+        assert d1 @ d2 < -0.95, (yaw, d1, d2)

@@ -30,27 +30,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--init", type=Path, default=None, help="start from these weights (continue a training)")
 
 
-def stud_direction(label, camera) -> tuple[float, float]:
-    """Unit image direction (du, dv) of a lying block's +z axis (its studs), (0, 0) for a block that is
-    upright or upside down or whose axis points (nearly) along the viewing ray."""
-    import numpy as np
-
-    from megapick.catalog import CATALOG
-
-    if not label.resting.startswith("side"):
-        return (0.0, 0.0)
-    pose = CATALOG[label.cls].resting_pose(label.resting)
-    c, s = np.cos(label.yaw), np.sin(label.yaw)
-    z = (np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ pose.rotation)[:, 2]
-    p0 = np.asarray(label.center, dtype=float) + np.array([0.0, 0.0, pose.height / 2])
-    uv, _ = camera.project(np.array([p0, p0 + 0.02 * z]))
-    d = uv[1] - uv[0]
-    n = float(np.linalg.norm(d))
-    return (float(d[0] / n), float(d[1] / n)) if n > 1.0 else (0.0, 0.0)
-
-
 def _crops(files, config, rng, jitters, min_visible, bar, label):
-    from megapick.dataset import label_edges, load_sample
+    from megapick.dataset import label_edges, load_sample, stud_direction
     from perception.classifier import CropSet, cut_crops
     from perception.detector import height_map
     from perception.pose import FACE_GROUPS, face_group
