@@ -160,6 +160,27 @@ def default_rest_shapes(
     return out
 
 
+@dataclass(frozen=True)
+class MaskPatch:
+    """A detection's pixels in a window of the image: ``mask`` (h, w) bool whose top-left pixel is
+    ``(u0, v0)``."""
+
+    u0: int
+    v0: int
+    mask: np.ndarray
+
+    def window(self, u0: int, v0: int, u1: int, v1: int) -> np.ndarray:
+        """The mask on the image window ``[v0:v1, u0:u1]`` (False outside the patch)."""
+        out = np.zeros((v1 - v0, u1 - u0), dtype=bool)
+        h, w = self.mask.shape
+        a0, b0 = max(u0, self.u0), max(v0, self.v0)
+        a1, b1 = min(u1, self.u0 + w), min(v1, self.v0 + h)
+        if a0 < a1 and b0 < b1:
+            src = self.mask[b0 - self.v0 : b1 - self.v0, a0 - self.u0 : a1 - self.u0]
+            out[b0 - v0 : b1 - v0, a0 - u0 : a1 - u0] = src
+        return out
+
+
 class DetectionLike(Protocol):
     """What pose estimation reads from a detection (``perception.detector.Detection`` is one)."""
 
@@ -496,6 +517,7 @@ class PoseEstimator:
         class_names: Sequence[str] | None = None,
         *,
         depth: np.ndarray | None = None,
+        masks: Sequence[MaskPatch | None] | None = None,
     ) -> list[PoseResult]:
         """Poses of all detections of one frame.
 
@@ -507,6 +529,8 @@ class PoseEstimator:
             table_z: height of the table plane (m).
             class_names: order of ``class_probs``; default the keys of ``class_shapes``.
             depth: (H, W) z-depth (m) instead of ``cloud``: only the boxes are back-projected.
+            masks: per detection, its pixels as predicted by a segmenter (a :class:`MaskPatch`), or None
+                to take them from the depth (above the table, inside the box).
 
         Returns:
             One :class:`PoseResult` per block after merging duplicates (failures included, status set).
@@ -526,6 +550,8 @@ class PoseEstimator:
         if not math.isfinite(table_z):
             raise PerceptionError(f"table_z must be finite, got {table_z}")
         names = list(class_names) if class_names is not None else list(self.class_shapes)
+        if masks is not None and len(masks) != len(detections):
+            raise PerceptionError(f"{len(masks)} masks for {len(detections)} detections")
         owner = self._ownership(detections, H, W)
         results = []
         for i, det in enumerate(detections):
@@ -548,7 +574,8 @@ class PoseEstimator:
                 uu, vv = np.meshgrid(np.arange(u0, u1, dtype=float), np.arange(v0, v1, dtype=float))
                 uv = np.stack([uu.ravel(), vv.ravel()], axis=1)
                 roi = camera.backproject(uv, depth[v0:v1, u0:u1].ravel()).reshape(v1 - v0, u1 - u0, 3)
-            results.append(self._one(i, det, owner, (u0, v0, u1, v1), roi, camera, table_z, names))
+            given = None if masks is None or masks[i] is None else masks[i].window(u0, v0, u1, v1)
+            results.append(self._one(i, det, owner, (u0, v0, u1, v1), roi, camera, table_z, names, given))
         return self._merge(results)
 
     # --- steps --------------------------------------------------------------------------------
@@ -594,6 +621,7 @@ class PoseEstimator:
         camera,
         table_z: float,
         names: Sequence[str],
+        given: np.ndarray | None = None,
     ) -> PoseResult:
         cfg = self.config
         u0, v0, u1, v1 = roi_box
@@ -604,8 +632,17 @@ class PoseEstimator:
             block = (hm > cfg.table_margin) & (hm < cfg.max_height)
             occluder = ~np.isfinite(hm) | (hm >= cfg.max_height)
         mine = owner[v0:v1, u0:u1] == i
-        m = (mine & block).astype(np.uint8)
-        m = cv2.medianBlur(m, 3) & block.astype(np.uint8)  # the median may switch on a pixel without depth
+        if given is not None:
+            # a segmenter's mask: its pixels with depth, whatever their measured height; the box
+            # ownership does not cut it
+            with np.errstate(invalid="ignore"):
+                valid = np.isfinite(hroi) & (hroi < cfg.max_height)
+            m = (given & valid).astype(np.uint8)
+            mine = mine | given
+            block = block | given
+        else:
+            m = (mine & block).astype(np.uint8)
+            m = cv2.medianBlur(m, 3) & block.astype(np.uint8)  # the median may switch on a pixel without depth
         # regions: found on the mask with one-pixel gaps closed (a row of pixels without depth or a
         # noisy low reading can cut a block in two); kept: the largest and those at least
         # ``keep_fraction`` of its size (speckle and a neighbour's corner are smaller)
@@ -640,6 +677,7 @@ class PoseEstimator:
         iou = 0.0
         if cfg.refine:
             up_dir = getattr(det, "up_dir", None)
+            floor = 0.0 if given is not None else None  # a segmenter's mask reaches the table
             dontcare = (~mine | occluder) & ~m
             # shapes of the same size and face group look alike to the depth (X1-Y2-Z2, its chamfer
             # and twin-fillet variants; a chamfer on its +x or -x side): let the silhouette decide
@@ -660,13 +698,23 @@ class PoseEstimator:
             for pr, c_name, q in alike:
                 if best is None:
                     q_fit, q_xy, q_yaw, q_iou, q_adj = self._refine(
-                        m, dontcare, (u0, v0), centre0, long_yaw, [q], camera, table_z, up_dir=up_dir
+                        m, dontcare, (u0, v0), centre0, long_yaw, [q], camera, table_z, up_dir=up_dir, floor=floor
                     )
                 else:  # start from the first fit: same footprint, so the same place and long axis
                     f0 = best[2].footprint
                     fitted_long = best[4] + (math.pi / 2 if f0[0] < f0[1] else 0.0)
                     q_fit, q_xy, q_yaw, q_iou, q_adj = self._refine(
-                        m, dontcare, (u0, v0), best[3], fitted_long, [q], camera, table_z, warm=True, up_dir=up_dir
+                        m,
+                        dontcare,
+                        (u0, v0),
+                        best[3],
+                        fitted_long,
+                        [q],
+                        camera,
+                        table_z,
+                        warm=True,
+                        up_dir=up_dir,
+                        floor=floor,
                     )
                 total = q_adj / cfg.iou_scale + pr
                 if best is None or total > best[0]:
@@ -775,6 +823,7 @@ class PoseEstimator:
         table_z: float,
         warm: bool = False,
         up_dir: np.ndarray | None = None,
+        floor: float | None = None,
     ) -> tuple[RestShape, np.ndarray, float, float, float]:
         """Fit (x, y, yaw) of the candidate shapes to the observed mask (``warm``: the start is already
         a fit of a similar shape: small steps, no extra turns of the footprint).
@@ -798,7 +847,7 @@ class PoseEstimator:
         vv, uu = np.nonzero(care & sub)
         pix = np.stack([uu + offset[0], vv + offset[1]], axis=1).astype(np.float64)
         obs = mask[vv, uu].astype(np.float64)
-        margin = self.config.table_margin
+        margin = self.config.table_margin if floor is None else floor
         cam = (
             np.asarray(camera.T_world_cam, dtype=float)[:3, :3],
             np.asarray(camera.T_world_cam, dtype=float)[:3, 3],
