@@ -344,91 +344,133 @@ def _asymmetric(pieces: Sequence[np.ndarray], tol: float = 0.002) -> bool:
     return any(float(np.linalg.norm(np.asarray(v)[:, :2].mean(axis=0))) > tol for v in pieces)
 
 
-def _hull_edges(
-    uv: np.ndarray, kmax: int, order: tuple[np.ndarray, np.ndarray] | None = None
-) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
-    """Inward unit normals (n, kmax, 2) and offsets (n, kmax) of the convex hulls of n point sets
-    uv (n, k, 2) (edges repeated cyclically to fill ``kmax``): p is inside hull i when
-    ``nrm[i] . p - off[i] >= 0`` for all its edges.
+class _Silhouette:
+    """The fit's objective for one shape and one detection: negative soft IoU of the projected model with
+    the observed mask on the sampled pixels. Everything that does not depend on the pose (the model's
+    vertices in camera terms, the pixels, the mask) is converted once, so that the evaluation of a
+    batch of poses is a few numpy operations whatever its size.
 
-    ``order``: the hulls' vertex order (start and end index of every edge, (n, kmax) each) from an
-    earlier call, for point sets that moved too little to change their hull (the neighbours of a
-    pattern-search point); computed with OpenCV when None. Returned as the third value.
-    """
-    n = len(uv)
-    if order is None:
-        idx = np.empty((n, kmax), np.int64)
-        nxt = np.empty((n, kmax), np.int64)
-        f32 = uv.astype(np.float32)
-        ar = np.arange(kmax)
-        for i in range(n):
-            h = cv2.convexHull(f32[i], returnPoints=False).reshape(-1)
-            m = len(h)
-            idx[i] = h[ar % m]
-            nxt[i] = h[(ar + 1) % m]
-    else:
-        idx, nxt = order
-    hull = np.take_along_axis(uv, idx[..., None], axis=1)  # (n, kmax, 2)
-    e = np.take_along_axis(uv, nxt[..., None], axis=1) - hull
-    nrm = np.stack([-e[..., 1], e[..., 0]], axis=-1)
-    nrm /= np.linalg.norm(nrm, axis=-1, keepdims=True) + 1e-12
-    centre = hull.mean(axis=1, keepdims=True)
-    nrm *= np.sign(np.sum((centre - hull) * nrm, axis=-1))[..., None]
-    return nrm, np.sum(hull * nrm, axis=-1), (idx, nxt)
-
-
-def _soft_iou_cost(
-    P: np.ndarray,
-    pieces: Sequence[np.ndarray],
-    pix: np.ndarray,
-    obs: np.ndarray,
-    cam: tuple,
-    ramp: float = 1.0,
-    empty_weight: float = 1.0,
-    orders: Sequence[tuple[np.ndarray, np.ndarray]] | None = None,
-) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
-    """Negative soft IoU (n,) of the model at poses P (n, 3) = (x, y, yaw) with the observed mask.
+    The model is a union of convex pieces; the silhouette of a piece at a pose is the convex hull of its
+    projected vertices, and a pixel's signed distance (px) to it is the smallest over the hull's edges.
+    A hull's vertex order (which corners outline the piece) is found with OpenCV and may be reused for
+    poses that moved too little to change it (the neighbours of a pattern-search point).
 
     Args:
-        P: (n, 3) candidate poses.
-        pieces: convex pieces (k, 3), world heights, centred at the origin before the pose.
+        pieces: convex pieces (k, 3) each, world heights, centred at the origin before the pose.
         pix: (N, 2) pixel coordinates taken into account; obs: (N,) observed mask (0/1) there.
         cam: (R world<-cam, t, fx, fy, cx, cy).
         ramp: width (px) of the linear edge ramp (the spacing of the sampled pixels keeps it smooth).
         empty_weight: weight of model pixels observed at table height (< 1: a lying block's open
             underside, which shows the table-level inner wall, costs less than a missed block pixel).
-        orders: per piece, the hull vertex order to reuse (see :func:`_hull_edges`), or None.
-
-    Returns:
-        The costs (n,) and, per piece, the hull vertex order used.
     """
-    R, t, fx, fy, cx, cy = cam
-    c, s = np.cos(P[:, 2])[:, None], np.sin(P[:, 2])[:, None]
-    cov = np.zeros((len(P), len(pix)), np.float32)
-    pu = pix[:, 0].astype(np.float32)[None, :]
-    pv = pix[:, 1].astype(np.float32)[None, :]
-    obs = obs.astype(np.float32)
-    used = []
-    for j, v in enumerate(pieces):
-        w = np.empty((len(P), len(v), 3))
-        w[..., 0] = c * v[None, :, 0] - s * v[None, :, 1] + P[:, 0:1]
-        w[..., 1] = s * v[None, :, 0] + c * v[None, :, 1] + P[:, 1:2]
-        w[..., 2] = v[None, :, 2]
-        pc = (w - t) @ R
-        uv = np.stack([fx * pc[..., 0] / pc[..., 2] + cx, fy * pc[..., 1] / pc[..., 2] + cy], axis=-1)
-        nrm, off, order = _hull_edges(uv, len(v), None if orders is None else orders[j])
-        used.append(order)
-        # signed distance (px) to the nearest edge: a running minimum over the edges on (n, N) float32
-        # arrays (about 3x faster than a min-reduction over a short last axis; 1e-4 px is plenty)
-        n32, o32 = nrm.astype(np.float32), off.astype(np.float32)
-        sd = None
-        for e in range(n32.shape[1]):
-            d = pu * n32[:, e, 0:1] + pv * n32[:, e, 1:2] - o32[:, e : e + 1]
-            sd = d if sd is None else np.minimum(sd, d, out=sd)
-        cov = np.maximum(cov, np.clip(sd / np.float32(ramp) + np.float32(0.5), 0.0, 1.0))
-    inter = np.minimum(cov, obs[None]).sum(axis=1, dtype=np.float64)
-    union = inter + empty_weight * (cov.sum(axis=1, dtype=np.float64) - inter) + (obs.sum() - inter)
-    return -inter / np.maximum(union, 1e-6), used
+
+    def __init__(
+        self,
+        pieces: Sequence[np.ndarray],
+        pix: np.ndarray,
+        obs: np.ndarray,
+        cam: tuple,
+        ramp: float = 1.0,
+        empty_weight: float = 1.0,
+    ) -> None:
+        R, t, fx, fy, cx, cy = cam
+        R = np.asarray(R, dtype=float)
+        pieces = [np.asarray(v, dtype=float) for v in pieces]
+        self.sizes = [len(v) for v in pieces]
+        self.starts = [int(s) for s in np.cumsum([0, *self.sizes[:-1]])]
+        self.K = sum(self.sizes)
+        # the vertices, then one inner point per piece (its vertex mean: its projection is inside the
+        # projected hull), which tells the inner side of every edge
+        V = np.concatenate([*pieces, np.array([v.mean(axis=0) for v in pieces])])
+        self.Ke = len(V)
+        # camera coordinates of vertex i at pose (x, y, yaw): [cos, sin, x, y, 1] @ M[:, i] (3 columns each),
+        # from x' R[0] + y' R[1] + (z R[2] - t R) with (x', y') the vertex turned by yaw and moved by (x, y)
+        r0, r1 = R[0], R[1]
+        vx, vy = V[:, 0:1], V[:, 1:2]
+        c0 = V[:, 2:3] * R[2] - np.asarray(t, dtype=float) @ R
+        self.M = np.stack(
+            [vx * r0 + vy * r1, vx * r1 - vy * r0, np.tile(r0, (self.Ke, 1)), np.tile(r1, (self.Ke, 1)), c0]
+        ).reshape(5, -1)
+        pix = np.asarray(pix, dtype=float)
+        # pixels relative to their mean (float32 keeps 1e-5 px there)
+        self.origin = pix.mean(axis=0) if len(pix) else np.zeros(2)
+        self.fx, self.fy = float(fx), float(fy)
+        self.cx, self.cy = float(cx) - self.origin[0], float(cy) - self.origin[1]
+        local = pix - self.origin
+        self.pix = np.vstack([local[:, 0], local[:, 1], np.ones(len(pix))]).astype(np.float32)  # (3, N)
+        obs = np.asarray(obs, dtype=float)
+        self.weights = np.stack([obs, np.ones_like(obs)], axis=1)  # (N, 2): covered & observed, covered
+        self.obs_sum = float(obs.sum())
+        self.inv_ramp = np.float32(1.0 / ramp)
+        self.empty_weight = float(empty_weight)
+        self.koff = np.cumsum([0, *self.sizes[:-1]])
+        self.evaluations = 0  # batched cost evaluations (for profiling)
+
+    def project(self, P: np.ndarray) -> np.ndarray:
+        """Image points (n, K + pieces, 2) at poses P (n, 3) = (x, y, yaw), relative to ``origin``: the
+        model's vertices, then every piece's inner point."""
+        Q = np.column_stack([np.cos(P[:, 2]), np.sin(P[:, 2]), P[:, 0], P[:, 1], np.ones(len(P))])
+        pc = (Q @ self.M).reshape(len(P), self.Ke, 3)
+        iz = 1.0 / pc[..., 2]
+        return np.stack([self.fx * pc[..., 0] * iz + self.cx, self.fy * pc[..., 1] * iz + self.cy], axis=-1)
+
+    def hulls(self, P: np.ndarray, uv: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The hull vertex order at poses P (n, 3) (``uv``: their :meth:`project`, when known): start and
+        end vertex (indices into the model's vertices) of every edge, (n, K) each, the edges of piece
+        j in the columns of its vertices, repeated cyclically; and the number of edges, (n, pieces)."""
+        if uv is None:
+            uv = self.project(P)
+        n = len(uv)
+        f32 = uv.astype(np.float32)
+        a = np.empty((n, self.K), np.int64)
+        b = np.empty((n, self.K), np.int64)
+        cnt = np.empty((n, len(self.sizes)), np.int64)
+        for j, (s0, k) in enumerate(zip(self.starts, self.sizes, strict=True)):
+            ar = np.arange(k)
+            for i in range(n):
+                h = cv2.convexHull(f32[i, s0 : s0 + k], returnPoints=False).reshape(-1) + s0
+                m = len(h)
+                cnt[i, j] = m
+                a[i, s0 : s0 + k] = h[ar % m]
+                b[i, s0 : s0 + k] = h[(ar + 1) % m]
+        return a, b, cnt
+
+    def cost(
+        self, P: np.ndarray, order: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+    ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """Negative soft IoU (n,) at poses P (n, 3), and the hull order used (``order`` when given, see
+        :meth:`hulls`; computed when None)."""
+        self.evaluations += 1
+        n = len(P)
+        uv = self.project(P)
+        if order is None:
+            order = self.hulls(P, uv)
+        a, b, cnt = order
+        # every row's hull of piece j is outlined by the first `max count` columns of its cyclic order
+        widths = [int(w) for w in cnt.max(axis=0)]
+        cols = np.concatenate([s0 + np.arange(w) for s0, w in zip(self.starts, widths, strict=True)])
+        inner = np.repeat(self.K + np.arange(len(widths)), widths)
+        base = (np.arange(n) * self.Ke)[:, None]
+        idx = np.stack([a[:, cols], b[:, cols], np.broadcast_to(inner, (n, len(cols)))]) + base
+        pa, pb, pi = uv.reshape(-1, 2)[idx]  # (n, E, 2) each
+        nx, ny = pa[..., 1] - pb[..., 1], pb[..., 0] - pa[..., 0]
+        side = np.where((pi[..., 0] - pa[..., 0]) * nx + (pi[..., 1] - pa[..., 1]) * ny < 0.0, -1.0, 1.0)
+        scale = side / (np.sqrt(nx * nx + ny * ny) + 1e-12)
+        nx *= scale
+        ny *= scale
+        A = np.stack([nx, ny, -(pa[..., 0] * nx + pa[..., 1] * ny)], axis=-1).astype(np.float32)
+        d = A @ self.pix  # (n, E, N): signed distance (px) of every pixel to every edge's line, inside > 0
+        sd, e0 = None, 0
+        for w in widths:  # inside a piece: inside all its edges; inside the model: inside a piece
+            dj = d[:, e0 : e0 + w].min(axis=1)
+            sd = dj if sd is None else np.maximum(sd, dj, out=sd)
+            e0 += w
+        sd *= self.inv_ramp
+        sd += np.float32(0.5)
+        np.clip(sd, 0.0, 1.0, out=sd)  # the model's soft coverage of every pixel
+        inter, covered = (sd.astype(np.float64) @ self.weights).T
+        union = inter + self.empty_weight * (covered - inter) + (self.obs_sum - inter)
+        return -inter / np.maximum(union, 1e-6), order
 
 
 _PATTERN = np.array(  # the moves of one pattern-search round (the current point's cost is known)
@@ -437,22 +479,26 @@ _PATTERN = np.array(  # the moves of one pattern-search round (the current point
 )
 
 
+def _vertex_set(a: np.ndarray, K: int) -> np.ndarray:
+    """(n, K) bool: the vertices in each row of a hull order ``a`` (n, K) (the same set is the same outline,
+    whichever vertex it starts at)."""
+    out = np.zeros((len(a), K), bool)
+    out[np.arange(len(a))[:, None], a] = True
+    return out
+
+
 def _pattern_search(
     P0: np.ndarray,
-    pieces: Sequence[np.ndarray],
-    pix: np.ndarray,
-    obs: np.ndarray,
-    cam: tuple,
+    sil: _Silhouette,
     max_rounds: int,
     step0: tuple[float, float, float] = (0.004, 0.004, math.radians(6.0)),
-    ramp: float = 1.0,
-    empty_weight: float = 1.0,
+    min_step: float = 2.5e-4,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Batched pattern search from each start in P0 (m, 3) until the position step is below 0.25 mm;
-    returns the final poses (m, 3) and costs (m,)."""
+    """Batched pattern search of ``sil``'s cost from each start in P0 (m, 3) until the position step is
+    below ``min_step`` (m); returns the final poses (m, 3) and costs (m,)."""
     P = P0.astype(float).copy()
     step = np.tile(np.asarray(step0, dtype=float), (len(P), 1))
-    cost, orders = _soft_iou_cost(P, pieces, pix, obs, cam, ramp, empty_weight)
+    cost, order = sil.cost(P)
     active = np.ones(len(P), bool)
     rounds = 0
     k = len(_PATTERN)
@@ -462,27 +508,25 @@ def _pattern_search(
         cand = (P[ids, None, :] + _PATTERN[None] * step[ids, None, :]).reshape(-1, 3)
         # the neighbours reuse their centre's hull order (a step of a few mm or degrees does not
         # change which corners outline a piece)
-        near = [(np.repeat(a[ids], k, axis=0), np.repeat(b[ids], k, axis=0)) for a, b in orders]
-        cc, _ = _soft_iou_cost(cand, pieces, pix, obs, cam, ramp, empty_weight, near)
+        cc, _ = sil.cost(cand, tuple(np.repeat(x[ids], k, axis=0) for x in order))
         cc = cc.reshape(len(ids), k)
         j = np.argmin(cc, axis=1)
-        moved = np.zeros(len(ids), bool)
-        for row, i in enumerate(ids):
-            if cc[row, j[row]] < cost[i] - 1e-9:
-                P[i] = cand[row * k + j[row]]
-                cost[i] = cc[row, j[row]]
-                moved[row] = True
-            else:
-                step[i] /= 2
-                if step[i, 0] < 2.5e-4:
-                    active[i] = False
-        if moved.any():  # exact cost and fresh hull order at the points that moved
-            mi = ids[moved]
-            cm, om = _soft_iou_cost(P[mi], pieces, pix, obs, cam, ramp, empty_weight)
-            cost[mi] = cm
-            for (a, b), (na, nb) in zip(orders, om, strict=True):
-                a[mi] = na
-                b[mi] = nb
+        better = cc[np.arange(len(ids)), j] < cost[ids] - 1e-9
+        mi = ids[better]
+        P[mi] = cand[np.nonzero(better)[0] * k + j[better]]
+        cost[mi] = cc[better, j[better]]
+        st = ids[~better]
+        step[st] /= 2
+        active[st[step[st, 0] < min_step]] = False
+        if len(mi):  # a fresh hull order at the points that moved
+            om = sil.hulls(P[mi])
+            # their cost (found with the centre's order) is exact when the outline is the same set of
+            # vertices; where it is not, it is evaluated again with the fresh order
+            changed = (_vertex_set(om[0], sil.K) != _vertex_set(order[0][mi], sil.K)).any(axis=1)
+            if changed.any():
+                cost[mi[changed]], _ = sil.cost(P[mi[changed]], tuple(x[changed] for x in om))
+            for x, nx in zip(order, om, strict=True):
+                x[mi] = nx
     return P, cost
 
 
@@ -888,6 +932,7 @@ class PoseEstimator:
                 keep = [i if ch[i] <= ch[i + n_base] else i + n_base for i in range(n_base)]
                 P = P[keep]
             ew = self.config.empty_weight if shape.group != "upright" else 1.0
+            sil = _Silhouette(pieces, pix, obs, cam, float(stride), ew)
             if not warm and self.config.yaw_scan > 0:
                 # the measured long axis can be far off (a partly hidden block): scan the yaw at the start
                 # position in one batched evaluation and add the best scanned yaw as a start when it is
@@ -895,7 +940,7 @@ class PoseEstimator:
                 period = 2 * math.pi if (asym or shape.off_centre) else math.pi
                 scan = yaw0 + np.arange(self.config.yaw_scan) * period / self.config.yaw_scan
                 S = np.column_stack([np.full(len(scan), xy0[0]), np.full(len(scan), xy0[1]), scan])
-                sc, _ = _soft_iou_cost(S, pieces, pix, obs, cam, float(stride), ew)
+                sc, _ = sil.cost(S)
                 sc = sc + self._stud_charge(shape, S, up_dir, cam, table_z)
                 a = float(scan[int(np.argmin(sc))])
                 near = [abs(wrap_angle(a - b)) < math.radians(15.0) for b in P[:, 2]]
@@ -903,9 +948,7 @@ class PoseEstimator:
                     P = np.vstack([P, [xy0[0], xy0[1], a]])
             step0 = (0.0015, 0.0015, math.radians(2.0)) if warm else (0.004, 0.004, math.radians(6.0))
             rounds = self.config.refine_iters // 2 if warm else self.config.refine_iters
-            params, costs = _pattern_search(
-                P, pieces, pix, obs, cam, rounds, step0=step0, ramp=float(stride), empty_weight=ew
-            )
+            params, costs = _pattern_search(P, sil, rounds, step0=step0)
             charged = costs + self._stud_charge(shape, params, up_dir, cam, table_z)
             k = int(np.argmin(charged))
             if best is None or charged[k] < best[4]:
