@@ -347,13 +347,14 @@ def _asymmetric(pieces: Sequence[np.ndarray], tol: float = 0.002) -> bool:
 class _Silhouette:
     """The fit's objective for one shape and one detection: negative soft IoU of the projected model with
     the observed mask on the sampled pixels. Everything that does not depend on the pose (the model's
-    vertices in camera terms, the pixels, the mask) is converted once, so that the evaluation of a
-    batch of poses is a few numpy operations whatever its size.
+    vertices in camera terms, the pixels, the mask, the edge ramp) is converted once, so that the
+    evaluation of a batch of poses is a few numpy operations whatever its size.
 
     The model is a union of convex pieces; the silhouette of a piece at a pose is the convex hull of its
     projected vertices, and a pixel's signed distance (px) to it is the smallest over the hull's edges.
-    A hull's vertex order (which corners outline the piece) is found with OpenCV and may be reused for
-    poses that moved too little to change it (the neighbours of a pattern-search point).
+    A hull's *order* (which corners outline the piece, in which sequence) is found with OpenCV; it may
+    be reused for poses that moved too little to change it (the neighbours of a pattern-search point),
+    and :meth:`still_hull` tells whether it still outlines a moved pose.
 
     Args:
         pieces: convex pieces (k, 3) each, world heights, centred at the origin before the pose.
@@ -379,112 +380,112 @@ class _Silhouette:
         self.sizes = [len(v) for v in pieces]
         self.starts = [int(s) for s in np.cumsum([0, *self.sizes[:-1]])]
         self.K = sum(self.sizes)
-        # the vertices, then one inner point per piece (its vertex mean: its projection is inside the
-        # projected hull), which tells the inner side of every edge
-        V = np.concatenate([*pieces, np.array([v.mean(axis=0) for v in pieces])])
-        self.Ke = len(V)
-        # camera coordinates of vertex i at pose (x, y, yaw): [cos, sin, x, y, 1] @ M[:, i] (3 columns each),
-        # from x' R[0] + y' R[1] + (z R[2] - t R) with (x', y') the vertex turned by yaw and moved by (x, y)
-        r0, r1 = R[0], R[1]
-        vx, vy = V[:, 0:1], V[:, 1:2]
-        c0 = V[:, 2:3] * R[2] - np.asarray(t, dtype=float) @ R
-        self.M = np.stack(
-            [vx * r0 + vy * r1, vx * r1 - vy * r0, np.tile(r0, (self.Ke, 1)), np.tile(r1, (self.Ke, 1)), c0]
-        ).reshape(5, -1)
+        V = np.concatenate(pieces)
         pix = np.asarray(pix, dtype=float)
         # pixels relative to their mean (float32 keeps 1e-5 px there)
         self.origin = pix.mean(axis=0) if len(pix) else np.zeros(2)
-        self.fx, self.fy = float(fx), float(fy)
-        self.cx, self.cy = float(cx) - self.origin[0], float(cy) - self.origin[1]
+        # camera coordinates of a vertex at pose (x, y, yaw): x' R[0] + y' R[1] + (z R[2] - t R), with
+        # (x', y') the vertex turned by yaw and moved by (x, y); as homogeneous image coordinates
+        # (fx X + cx' Z, fy Y + cy' Z, Z): [cos, sin, x, y, 1] @ M, three columns per vertex
+        K_ = np.array([[fx, 0.0, cx - self.origin[0]], [0.0, fy, cy - self.origin[1]], [0.0, 0.0, 1.0]])
+        r0, r1 = R[0], R[1]
+        vx, vy = V[:, 0:1], V[:, 1:2]
+        c0 = V[:, 2:3] * R[2] - np.asarray(t, dtype=float) @ R
+        rows = [vx * r0 + vy * r1, vx * r1 - vy * r0, np.tile(r0, (self.K, 1)), np.tile(r1, (self.K, 1)), c0]
+        self.M = np.stack([r @ K_.T for r in rows]).reshape(5, -1)
         local = pix - self.origin
         self.pix = np.vstack([local[:, 0], local[:, 1], np.ones(len(pix))]).astype(np.float32)  # (3, N)
         obs = np.asarray(obs, dtype=float)
         self.weights = np.stack([obs, np.ones_like(obs)], axis=1)  # (N, 2): covered & observed, covered
         self.obs_sum = float(obs.sum())
-        self.inv_ramp = np.float32(1.0 / ramp)
+        self.inv_ramp = 1.0 / float(ramp)
         self.empty_weight = float(empty_weight)
-        self.koff = np.cumsum([0, *self.sizes[:-1]])
+        piece = np.repeat(np.arange(len(self.sizes)), self.sizes)
+        self.other_piece = piece[:, None] != piece[None, :]  # (K, K): edge slot and vertex of different pieces
         self.evaluations = 0  # batched cost evaluations (for profiling)
 
     def project(self, P: np.ndarray) -> np.ndarray:
-        """Image points (n, K + pieces, 2) at poses P (n, 3) = (x, y, yaw), relative to ``origin``: the
-        model's vertices, then every piece's inner point."""
-        Q = np.column_stack([np.cos(P[:, 2]), np.sin(P[:, 2]), P[:, 0], P[:, 1], np.ones(len(P))])
-        pc = (Q @ self.M).reshape(len(P), self.Ke, 3)
-        iz = 1.0 / pc[..., 2]
-        return np.stack([self.fx * pc[..., 0] * iz + self.cx, self.fy * pc[..., 1] * iz + self.cy], axis=-1)
+        """Image points (n, K, 2) of the model's vertices at poses P (n, 3) = (x, y, yaw), relative to
+        ``origin`` (px)."""
+        Q = np.empty((len(P), 5))
+        np.cos(P[:, 2], out=Q[:, 0])
+        np.sin(P[:, 2], out=Q[:, 1])
+        Q[:, 2:4] = P[:, :2]
+        Q[:, 4] = 1.0
+        h = (Q @ self.M).reshape(len(P), self.K, 3)
+        return h[..., :2] / h[..., 2:]
 
-    def hulls(self, P: np.ndarray, uv: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The hull vertex order at poses P (n, 3) (``uv``: their :meth:`project`, when known): start and
-        end vertex (indices into the model's vertices) of every edge, (n, K) each, the edges of piece
-        j in the columns of its vertices, repeated cyclically; and the number of edges, (n, pieces)."""
-        if uv is None:
-            uv = self.project(P)
+    def hulls(self, uv: np.ndarray) -> np.ndarray:
+        """The hull order (n, 2 K) at the projected poses ``uv`` (n, K, 2): start vertex (columns 0..K-1)
+        and end vertex (columns K..2K-1) of an edge of piece j in the columns of piece j's vertices,
+        the hull's edges repeated cyclically; every hull runs with its inside on the left."""
         n = len(uv)
         f32 = uv.astype(np.float32)
         a = np.empty((n, self.K), np.int64)
         b = np.empty((n, self.K), np.int64)
-        cnt = np.empty((n, len(self.sizes)), np.int64)
-        for j, (s0, k) in enumerate(zip(self.starts, self.sizes, strict=True)):
+        for s0, k in zip(self.starts, self.sizes, strict=True):
             ar = np.arange(k)
             for i in range(n):
                 h = cv2.convexHull(f32[i, s0 : s0 + k], returnPoints=False).reshape(-1) + s0
                 m = len(h)
-                cnt[i, j] = m
                 a[i, s0 : s0 + k] = h[ar % m]
                 b[i, s0 : s0 + k] = h[(ar + 1) % m]
-        return a, b, cnt
+        # orientation: every edge of a convex outline turns the same way about an inner point (its
+        # vertex mean); edges the wrong way round are reversed
+        rows = np.arange(n)[:, None]
+        pa, pb = uv[rows, a], uv[rows, b]
+        for s0, k in zip(self.starts, self.sizes, strict=True):
+            c = uv[:, s0 : s0 + k].mean(axis=1, keepdims=True)
+            da, db = pa[:, s0 : s0 + k] - c, pb[:, s0 : s0 + k] - c
+            turn = (da[..., 0] * db[..., 1] - da[..., 1] * db[..., 0]).sum(axis=1)
+            flip = np.nonzero(turn < 0)[0]
+            a[flip, s0 : s0 + k], b[flip, s0 : s0 + k] = b[flip, s0 : s0 + k], a[flip, s0 : s0 + k].copy()
+        return np.concatenate([a, b], axis=1)
 
-    def cost(
-        self, P: np.ndarray, order: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-    ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]:
-        """Negative soft IoU (n,) at poses P (n, 3), and the hull order used (``order`` when given, see
-        :meth:`hulls`; computed when None)."""
+    def still_hull(self, uv: np.ndarray, order: np.ndarray, tol: float = 1e-4) -> np.ndarray:
+        """(n,) bool: the order (n, 2 K) still outlines the projected poses ``uv`` (n, K, 2): every vertex
+        of a piece is on the inner side of every one of its edges (cross product to ``tol`` px**2)."""
+        rows = np.arange(len(uv))[:, None]
+        pa = uv[rows, order[:, : self.K]]  # (n, K, 2)
+        e = uv[rows, order[:, self.K :]] - pa
+        r = uv[:, None] - pa[:, :, None]  # (n, edges, vertices, 2)
+        cross = e[:, :, None, 0] * r[..., 1] - e[:, :, None, 1] * r[..., 0]
+        return ((cross >= -tol) | self.other_piece).all(axis=(1, 2))
+
+    def cost(self, P: np.ndarray, order: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Negative soft IoU (n,) at poses P (n, 3); the hull order used (``order`` when given, see
+        :meth:`hulls`; computed when None) and the projected vertices (n, K, 2)."""
         self.evaluations += 1
         n = len(P)
         uv = self.project(P)
         if order is None:
-            order = self.hulls(P, uv)
-        a, b, cnt = order
-        # every row's hull of piece j is outlined by the first `max count` columns of its cyclic order
-        widths = [int(w) for w in cnt.max(axis=0)]
-        cols = np.concatenate([s0 + np.arange(w) for s0, w in zip(self.starts, widths, strict=True)])
-        inner = np.repeat(self.K + np.arange(len(widths)), widths)
-        base = (np.arange(n) * self.Ke)[:, None]
-        idx = np.stack([a[:, cols], b[:, cols], np.broadcast_to(inner, (n, len(cols)))]) + base
-        pa, pb, pi = uv.reshape(-1, 2)[idx]  # (n, E, 2) each
-        nx, ny = pa[..., 1] - pb[..., 1], pb[..., 0] - pa[..., 0]
-        side = np.where((pi[..., 0] - pa[..., 0]) * nx + (pi[..., 1] - pa[..., 1]) * ny < 0.0, -1.0, 1.0)
-        scale = side / (np.sqrt(nx * nx + ny * ny) + 1e-12)
-        nx *= scale
-        ny *= scale
-        A = np.stack([nx, ny, -(pa[..., 0] * nx + pa[..., 1] * ny)], axis=-1).astype(np.float32)
-        d = A @ self.pix  # (n, E, N): signed distance (px) of every pixel to every edge's line, inside > 0
-        sd, e0 = None, 0
-        for w in widths:  # inside a piece: inside all its edges; inside the model: inside a piece
-            dj = d[:, e0 : e0 + w].min(axis=1)
-            sd = dj if sd is None else np.maximum(sd, dj, out=sd)
-            e0 += w
-        sd *= self.inv_ramp
-        sd += np.float32(0.5)
-        np.clip(sd, 0.0, 1.0, out=sd)  # the model's soft coverage of every pixel
-        inter, covered = (sd.astype(np.float64) @ self.weights).T
+            order = self.hulls(uv)
+        g = uv.reshape(-1, 2)[order + (np.arange(n) * self.K)[:, None]]  # (n, 2K, 2)
+        pa = g[:, : self.K]
+        e = g[:, self.K :] - pa
+        # inward unit normal (-ey, ex) / |e|, scaled by the ramp; offset + 1/2: coverage before clipping
+        s = self.inv_ramp / (np.sqrt(e[..., 0] ** 2 + e[..., 1] ** 2) + 1e-12)
+        A = np.empty((n, self.K, 3), np.float32)
+        A[..., 0] = -e[..., 1] * s
+        A[..., 1] = e[..., 0] * s
+        A[..., 2] = 0.5 - (pa[..., 0] * A[..., 0] + pa[..., 1] * A[..., 1])
+        d = A @ self.pix  # (n, K, N): ramp-scaled signed distance of every pixel to every edge's line, + 1/2
+        cov = None
+        for s0, k in zip(self.starts, self.sizes, strict=True):  # inside a piece: inside all its edges
+            dj = d[:, s0 : s0 + k].min(axis=1)
+            cov = dj if cov is None else np.maximum(cov, dj, out=cov)  # inside the model: inside a piece
+        np.maximum(cov, 0.0, out=cov)
+        np.minimum(cov, 1.0, out=cov)  # the model's soft coverage of every pixel
+        inter, covered = (cov.astype(np.float64) @ self.weights).T
         union = inter + self.empty_weight * (covered - inter) + (self.obs_sum - inter)
-        return -inter / np.maximum(union, 1e-6), order
+        return -inter / np.maximum(union, 1e-6), order, uv
 
 
 _PATTERN = np.array(  # the moves of one pattern-search round (the current point's cost is known)
     [[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1], [1, 1, 0], [-1, -1, 0]],
     dtype=float,
 )
-
-
-def _vertex_set(a: np.ndarray, K: int) -> np.ndarray:
-    """(n, K) bool: the vertices in each row of a hull order ``a`` (n, K) (the same set is the same outline,
-    whichever vertex it starts at)."""
-    out = np.zeros((len(a), K), bool)
-    out[np.arange(len(a))[:, None], a] = True
-    return out
+MIN_STEP = 2.5e-4
 
 
 def _pattern_search(
@@ -495,10 +496,13 @@ def _pattern_search(
     min_step: float = 2.5e-4,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Batched pattern search of ``sil``'s cost from each start in P0 (m, 3) until the position step is
-    below ``min_step`` (m); returns the final poses (m, 3) and costs (m,)."""
+    below ``min_step`` (m); returns the final poses (m, 3) and costs (m,).
+
+    Every round evaluates the moves of :data:`_PATTERN` around every active point at once; a point
+    moves to its best neighbour when that is better, else its step halves."""
     P = P0.astype(float).copy()
     step = np.tile(np.asarray(step0, dtype=float), (len(P), 1))
-    cost, order = sil.cost(P)
+    cost, order, _ = sil.cost(P)
     active = np.ones(len(P), bool)
     rounds = 0
     k = len(_PATTERN)
@@ -506,27 +510,25 @@ def _pattern_search(
         rounds += 1
         ids = np.nonzero(active)[0]
         cand = (P[ids, None, :] + _PATTERN[None] * step[ids, None, :]).reshape(-1, 3)
-        # the neighbours reuse their centre's hull order (a step of a few mm or degrees does not
-        # change which corners outline a piece)
-        cc, _ = sil.cost(cand, tuple(np.repeat(x[ids], k, axis=0) for x in order))
+        # the neighbours reuse their centre's hull order (a step of a few mm or degrees seldom
+        # changes which corners outline a piece)
+        cc, _, uv = sil.cost(cand, np.repeat(order[ids], k, axis=0))
         cc = cc.reshape(len(ids), k)
         j = np.argmin(cc, axis=1)
         better = cc[np.arange(len(ids)), j] < cost[ids] - 1e-9
-        mi = ids[better]
-        P[mi] = cand[np.nonzero(better)[0] * k + j[better]]
-        cost[mi] = cc[better, j[better]]
         st = ids[~better]
         step[st] /= 2
         active[st[step[st, 0] < min_step]] = False
-        if len(mi):  # a fresh hull order at the points that moved
-            om = sil.hulls(P[mi])
-            # their cost (found with the centre's order) is exact when the outline is the same set of
-            # vertices; where it is not, it is evaluated again with the fresh order
-            changed = (_vertex_set(om[0], sil.K) != _vertex_set(order[0][mi], sil.K)).any(axis=1)
-            if changed.any():
-                cost[mi[changed]], _ = sil.cost(P[mi[changed]], tuple(x[changed] for x in om))
-            for x, nx in zip(order, om, strict=True):
-                x[mi] = nx
+        if better.any():
+            mi = ids[better]
+            rows = np.nonzero(better)[0] * k + j[better]
+            P[mi] = cand[rows]
+            cost[mi] = cc[better, j[better]]
+            # the cost at a point that moved is exact when the reused order still outlines it (the
+            # usual case); where it does not, the order is found again and the cost evaluated again
+            redo = ~sil.still_hull(uv[rows], order[mi])
+            if redo.any():
+                cost[mi[redo]], order[mi[redo]], _ = sil.cost(P[mi[redo]])
     return P, cost
 
 
@@ -940,7 +942,7 @@ class PoseEstimator:
                 period = 2 * math.pi if (asym or shape.off_centre) else math.pi
                 scan = yaw0 + np.arange(self.config.yaw_scan) * period / self.config.yaw_scan
                 S = np.column_stack([np.full(len(scan), xy0[0]), np.full(len(scan), xy0[1]), scan])
-                sc, _ = sil.cost(S)
+                sc = sil.cost(S)[0]
                 sc = sc + self._stud_charge(shape, S, up_dir, cam, table_z)
                 a = float(scan[int(np.argmin(sc))])
                 near = [abs(wrap_angle(a - b)) < math.radians(15.0) for b in P[:, 2]]
@@ -948,7 +950,7 @@ class PoseEstimator:
                     P = np.vstack([P, [xy0[0], xy0[1], a]])
             step0 = (0.0015, 0.0015, math.radians(2.0)) if warm else (0.004, 0.004, math.radians(6.0))
             rounds = self.config.refine_iters // 2 if warm else self.config.refine_iters
-            params, costs = _pattern_search(P, sil, rounds, step0=step0)
+            params, costs = _pattern_search(P, sil, rounds, step0=step0, min_step=MIN_STEP)
             charged = costs + self._stud_charge(shape, params, up_dir, cam, table_z)
             k = int(np.argmin(charged))
             if best is None or charged[k] < best[4]:
