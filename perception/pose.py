@@ -339,6 +339,23 @@ def _smooth_heights(h: np.ndarray, sigma: float) -> np.ndarray:
     return out
 
 
+def _percentile(a: np.ndarray, q: float | Sequence[float]) -> np.ndarray:
+    """``np.percentile(a, q, axis=0)`` (linear interpolation) by a partial sort: the same values at a
+    fraction of the cost on short arrays."""
+    a = np.asarray(a)
+    n = a.shape[0]
+    qs = np.atleast_1d(np.asarray(q, dtype=float))
+    pos = qs / 100.0 * (n - 1)
+    lo = np.floor(pos).astype(np.int64)
+    hi = np.minimum(lo + 1, n - 1)
+    part = np.partition(a, np.unique(np.concatenate([lo, hi])), axis=0)
+    t = (pos - lo).reshape((-1,) + (1,) * (a.ndim - 1))
+    x, y = part[lo], part[hi]
+    # numpy's lerp: from the nearer end
+    out = np.where(t >= 0.5, y - (y - x) * (1 - t), x + (y - x) * t)
+    return out if np.ndim(q) else out[0]
+
+
 def _asymmetric(pieces: Sequence[np.ndarray], tol: float = 0.002) -> bool:
     """True when the model is not symmetric under a half turn about the vertical (a piece off-centre)."""
     return any(float(np.linalg.norm(np.asarray(v)[:, :2].mean(axis=0))) > tol for v in pieces)
@@ -587,7 +604,7 @@ class PoseEstimator:
                 raise PerceptionError(f"cloud must have shape (H, W, 3), got {cloud.shape}")
             H, W = cloud.shape[:2]
         elif depth is not None:
-            depth = np.asarray(depth, dtype=float)
+            depth = np.asarray(depth)  # converted to float box by box
             if depth.shape != (camera.height, camera.width):
                 raise PerceptionError(f"depth must have shape ({camera.height}, {camera.width}), got {depth.shape}")
             H, W = depth.shape
@@ -598,7 +615,7 @@ class PoseEstimator:
         names = list(class_names) if class_names is not None else list(self.class_shapes)
         if masks is not None and len(masks) != len(detections):
             raise PerceptionError(f"{len(masks)} masks for {len(detections)} detections")
-        owner = self._ownership(detections, H, W)
+        regions = self._regions(detections, H, W)
         results = []
         for i, det in enumerate(detections):
             u0, v0, u1, v1 = self._padded(det.box, H, W)
@@ -619,9 +636,11 @@ class PoseEstimator:
             else:
                 uu, vv = np.meshgrid(np.arange(u0, u1, dtype=float), np.arange(v0, v1, dtype=float))
                 uv = np.stack([uu.ravel(), vv.ravel()], axis=1)
-                roi = camera.backproject(uv, depth[v0:v1, u0:u1].ravel()).reshape(v1 - v0, u1 - u0, 3)
+                z = depth[v0:v1, u0:u1].astype(float).ravel()
+                roi = camera.backproject(uv, z).reshape(v1 - v0, u1 - u0, 3)
             given = None if masks is None or masks[i] is None else masks[i].window(u0, v0, u1, v1)
-            results.append(self._one(i, det, owner, (u0, v0, u1, v1), roi, camera, table_z, names, given))
+            mine = self._owned(i, regions)
+            results.append(self._one(i, det, mine, (u0, v0, u1, v1), roi, camera, table_z, names, given))
         return self._merge(results)
 
     # --- steps --------------------------------------------------------------------------------
@@ -637,31 +656,56 @@ class PoseEstimator:
         v1 = min(H, int(math.ceil(box[3] + p)) + 1)
         return u0, v0, u1, v1
 
-    def _ownership(self, detections: Sequence[DetectionLike], H: int, W: int) -> np.ndarray:
-        """(H, W) int: index of the detection owning each pixel (-1 none)."""
-        owner = np.full((H, W), -1, dtype=np.int32)
-        best = np.full((H, W), np.inf)
-        for i, det in enumerate(detections):
+    def _regions(
+        self, detections: Sequence[DetectionLike], H: int, W: int
+    ) -> list[tuple[int, int, int, int, float, float, float, float] | None]:
+        """Per detection, its padded box (u0, v0, u1, v1) and its box centre and padded half sizes
+        (cu, cv, hu, hv) (px), for :meth:`_owned`; None for a box outside the image."""
+        out = []
+        for det in detections:
             u0, v0, u1, v1 = self._padded(det.box, H, W)
             if u0 >= u1 or v0 >= v1:
+                out.append(None)
                 continue
             cu, cv = (det.box[0] + det.box[2]) / 2, (det.box[1] + det.box[3]) / 2
             hu = max((det.box[2] - det.box[0]) / 2, 1.0) + self._pad(det.box)
             hv = max((det.box[3] - det.box[1]) / 2, 1.0) + self._pad(det.box)
-            uu = (np.arange(u0, u1) - cu) / hu
-            vv = (np.arange(v0, v1) - cv) / hv
-            d = np.maximum(np.abs(uu)[None, :], np.abs(vv)[:, None])
-            sub = best[v0:v1, u0:u1]
-            take = d < sub
-            sub[take] = d[take]
-            owner[v0:v1, u0:u1][take] = i
-        return owner
+            out.append((u0, v0, u1, v1, cu, cv, hu, hv))
+        return out
+
+    @staticmethod
+    def _box_distance(region: tuple, u0: int, v0: int, u1: int, v1: int) -> np.ndarray:
+        """(v1 - v0, u1 - u0): the normalised distance max(|u - cu| / hu, |v - cv| / hv) of a region's
+        box centre to the pixels of the window."""
+        _, _, _, _, cu, cv, hu, hv = region
+        uu = (np.arange(u0, u1) - cu) / hu
+        vv = (np.arange(v0, v1) - cv) / hv
+        return np.maximum(np.abs(uu)[None, :], np.abs(vv)[:, None])
+
+    def _owned(self, i: int, regions: Sequence[tuple | None]) -> np.ndarray:
+        """(v1 - v0, u1 - u0) bool on detection i's padded box: the pixels it owns, those whose nearest
+        box centre (normalised by box size, among the padded boxes holding the pixel) is its own; a
+        tie goes to the earlier detection."""
+        u0, v0, u1, v1 = regions[i][:4]
+        d_i = self._box_distance(regions[i], u0, v0, u1, v1)
+        mine = np.ones(d_i.shape, bool)
+        for j, r in enumerate(regions):
+            if j == i or r is None:
+                continue
+            a0, b0, a1, b1 = max(u0, r[0]), max(v0, r[1]), min(u1, r[2]), min(v1, r[3])
+            if a0 >= a1 or b0 >= b1:
+                continue
+            d_j = self._box_distance(r, a0, b0, a1, b1)
+            d_ii = d_i[b0 - v0 : b1 - v0, a0 - u0 : a1 - u0]
+            lost = d_j <= d_ii if j < i else d_j < d_ii
+            mine[b0 - v0 : b1 - v0, a0 - u0 : a1 - u0] &= ~lost
+        return mine
 
     def _one(
         self,
         i: int,
         det: DetectionLike,
-        owner: np.ndarray,
+        mine: np.ndarray,
         roi_box: tuple[int, int, int, int],
         roi: np.ndarray,
         camera,
@@ -677,7 +721,6 @@ class PoseEstimator:
         with np.errstate(invalid="ignore"):
             block = (hm > cfg.table_margin) & (hm < cfg.max_height)
             occluder = ~np.isfinite(hm) | (hm >= cfg.max_height)
-        mine = owner[v0:v1, u0:u1] == i
         if given is not None:
             # a segmenter's mask: its pixels with depth, whatever their measured height; the box
             # ownership does not cut it
@@ -698,7 +741,9 @@ class PoseEstimator:
             return fail
         areas = stats[1:, cv2.CC_STAT_AREA]
         keep = 1 + np.nonzero(areas >= cfg.keep_fraction * areas.max())[0]
-        m = np.isin(lab, keep) & (m > 0)
+        kept = np.zeros(n, bool)
+        kept[keep] = True
+        m = kept[lab] & (m > 0)
         npx = int(m.sum())
         if npx < cfg.min_pixels:
             return PoseResult(
@@ -712,7 +757,7 @@ class PoseEstimator:
             )
         pts = roi[m]
         h = hroi[m]
-        top = float(np.percentile(h, cfg.height_percentile))
+        top = float(_percentile(h, cfg.height_percentile))
         centre0, axes, extents, zc = self._footprint(pts, camera)
         ranked = self._rank(det, names, top, extents, cfg.depth_sigma * zc**2)
         prior, cls, shape = ranked[0]
@@ -729,13 +774,18 @@ class PoseEstimator:
             # and twin-fillet variants; a chamfer on its +x or -x side): let the silhouette decide
             # among them, with the detector's probabilities as a prior
             fp, hb = sorted(shape.footprint), shape.height
+
+            def close(a: float, b: float) -> bool:  # as np.isclose(a, b, atol=3e-3)
+                return abs(a - b) <= 3e-3 + 1e-5 * abs(b)
+
             alike = [
                 (pr, c_name, q)
                 for pr, c_name, q in ranked
                 if q.group == shape.group
                 and abs(q.height - hb) <= 3e-3
-                and np.allclose(sorted(q.footprint), fp, atol=3e-3)
+                and all(close(a, b) for a, b in zip(sorted(q.footprint), fp, strict=True))
             ]
+            samples = self._samples(m, dontcare, (u0, v0))
             # a hypothesis far less likely a priori could only win by a silhouette much better than
             # the chosen one's; it is not fitted
             top_prior = max(a[0] for a in alike)
@@ -744,7 +794,17 @@ class PoseEstimator:
             for pr, c_name, q in alike:
                 if best is None:
                     q_fit, q_xy, q_yaw, q_iou, q_adj = self._refine(
-                        m, dontcare, (u0, v0), centre0, long_yaw, [q], camera, table_z, up_dir=up_dir, floor=floor
+                        m,
+                        dontcare,
+                        (u0, v0),
+                        centre0,
+                        long_yaw,
+                        [q],
+                        camera,
+                        table_z,
+                        up_dir=up_dir,
+                        floor=floor,
+                        samples=samples,
                     )
                 else:  # start from the first fit: same footprint, so the same place and long axis
                     f0 = best[2].footprint
@@ -761,6 +821,7 @@ class PoseEstimator:
                         warm=True,
                         up_dir=up_dir,
                         floor=floor,
+                        samples=samples,
                     )
                 total = q_adj / cfg.iou_scale + pr
                 if best is None or total > best[0]:
@@ -796,7 +857,7 @@ class PoseEstimator:
         """Top-view centre (2,), principal axes (2, 2) (columns; long first), extents (long, short) (m)
         and the points' median depth along the optical axis (m)."""
         xy = pts[:, :2]
-        c = np.median(xy, axis=0)
+        c = _percentile(xy, 50.0)
         cov = np.cov((xy - c).T) if len(xy) > 2 else np.eye(2) * 1e-6
         ray = pts - np.asarray(camera.position)[None, :]
         ray /= np.linalg.norm(ray, axis=1, keepdims=True)
@@ -812,8 +873,7 @@ class PoseEstimator:
         order = np.argsort(w)[::-1]
         v = v[:, order]
         proj = (xy - c) @ v
-        lo = np.percentile(proj, 3, axis=0)
-        hi = np.percentile(proj, 97, axis=0)
+        lo, hi = _percentile(proj, (3.0, 97.0))
         ext = (hi - lo) / 0.94
         # the noise widens the spread along each axis: take it off in quadrature
         nvar = np.array([v[:, 0] @ noise @ v[:, 0], v[:, 1] @ noise @ v[:, 1]])
@@ -822,7 +882,7 @@ class PoseEstimator:
         if ext[1] > ext[0]:
             ext = ext[::-1]
             v = v[:, ::-1]
-        return centre, v, ext, float(np.median(zc))
+        return centre, v, ext, float(_percentile(zc, 50.0))
 
     def _rank(
         self, det: DetectionLike, names: Sequence[str], top: float, extents: np.ndarray, noise: float = 0.0
@@ -870,6 +930,7 @@ class PoseEstimator:
         warm: bool = False,
         up_dir: np.ndarray | None = None,
         floor: float | None = None,
+        samples: tuple[np.ndarray, np.ndarray, int] | None = None,
     ) -> tuple[RestShape, np.ndarray, float, float, float]:
         """Fit (x, y, yaw) of the candidate shapes to the observed mask (``warm``: the start is already
         a fit of a similar shape: small steps, no extra turns of the footprint).
@@ -883,16 +944,12 @@ class PoseEstimator:
         block's studs) a fit whose studs point the other way is charged ``stud_nats`` (in IoU units,
         times ``iou_scale``) when the fits are compared.
 
+        ``samples``: :meth:`_samples` of ``mask``, ``dontcare`` and ``offset`` when already known.
+
         Returns:
             (best shape, xy (2,), yaw, IoU, IoU less the stud-direction charge).
         """
-        care = ~dontcare
-        stride = max(1, int(math.ceil(math.sqrt(care.sum() / self.config.refine_pixels))))
-        sub = np.zeros_like(care)
-        sub[::stride, ::stride] = True
-        vv, uu = np.nonzero(care & sub)
-        pix = np.stack([uu + offset[0], vv + offset[1]], axis=1).astype(np.float64)
-        obs = mask[vv, uu].astype(np.float64)
+        pix, obs, stride = samples if samples is not None else self._samples(mask, dontcare, offset)
         margin = self.config.table_margin if floor is None else floor
         cam = (
             np.asarray(camera.T_world_cam, dtype=float)[:3, :3],
@@ -958,6 +1015,20 @@ class PoseEstimator:
         shape, xy, yaw, cost, charged_cost = best
         return shape, xy, yaw, -cost, -charged_cost
 
+    def _samples(
+        self, mask: np.ndarray, dontcare: np.ndarray, offset: tuple[int, int]
+    ) -> tuple[np.ndarray, np.ndarray, int]:
+        """The fit's pixels: a regular sub-grid of about ``refine_pixels`` of the window's pixels that
+        are not ``dontcare``; their image coordinates (N, 2), the observed ``mask`` there (N,) and the
+        grid's stride (px)."""
+        care = ~dontcare
+        stride = max(1, int(math.ceil(math.sqrt(care.sum() / self.config.refine_pixels))))
+        vv, uu = np.nonzero(care[::stride, ::stride])
+        vv, uu = vv * stride, uu * stride
+        pix = np.stack([uu + offset[0], vv + offset[1]], axis=1).astype(np.float64)
+        obs = mask[vv, uu].astype(np.float64)
+        return pix, obs, stride
+
     def _stud_charge(
         self, shape: RestShape, params: np.ndarray, up_dir: np.ndarray | None, cam: tuple, table_z: float
     ) -> np.ndarray:
@@ -965,24 +1036,22 @@ class PoseEstimator:
         charge = np.zeros(len(params))
         off = np.asarray(shape.origin_offset[:2], dtype=float)
         conf = 0.0 if up_dir is None else float(np.linalg.norm(up_dir))
-        if conf < 1e-3 or not shape.off_centre or self.config.stud_nats <= 0:
+        if conf < 1e-3 or not shape.off_centre or self.config.stud_nats <= 0 or not len(params):
             return charge
         R, t, fx, fy, cx, cy = cam
         want = np.asarray(up_dir, dtype=float) / conf
-        for k, (x, y, yaw) in enumerate(params):
-            c, s_ = math.cos(yaw), math.sin(yaw)
-            d = -np.array([c * off[0] - s_ * off[1], s_ * off[0] + c * off[1]])  # origin -> box centre = +z
-            d /= np.linalg.norm(d)
-            p0 = np.array([x, y, table_z + shape.height / 2])
-            p1 = p0 + 0.02 * np.array([d[0], d[1], 0.0])
-            pc = (np.stack([p0, p1]) - t) @ R
-            uv = np.stack([fx * pc[:, 0] / pc[:, 2] + cx, fy * pc[:, 1] / pc[:, 2] + cy], axis=1)
-            img = uv[1] - uv[0]
-            n = float(np.linalg.norm(img))
-            if n < 1e-6:
-                continue
-            cos = float(img @ want) / n
-            charge[k] = self.config.stud_nats * self.config.iou_scale * min(conf, 1.0) * (1.0 - cos) / 2
+        c, s_ = np.cos(params[:, 2]), np.sin(params[:, 2])
+        d = -np.stack([c * off[0] - s_ * off[1], s_ * off[0] + c * off[1]], axis=1)  # origin -> box centre = +z
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        p0 = np.column_stack([params[:, 0], params[:, 1], np.full(len(params), table_z + shape.height / 2)])
+        p1 = p0 + 0.02 * np.column_stack([d, np.zeros(len(params))])
+        pc0, pc1 = (p0 - t) @ R, (p1 - t) @ R
+        uv0 = np.stack([fx * pc0[:, 0] / pc0[:, 2], fy * pc0[:, 1] / pc0[:, 2]], axis=1)
+        img = np.stack([fx * pc1[:, 0] / pc1[:, 2], fy * pc1[:, 1] / pc1[:, 2]], axis=1) - uv0
+        n = np.linalg.norm(img, axis=1)
+        ok = n >= 1e-6
+        cos = (img[ok] @ want) / n[ok]
+        charge[ok] = self.config.stud_nats * self.config.iou_scale * min(conf, 1.0) * (1.0 - cos) / 2
         return charge
 
     def _merge(self, results: list[PoseResult]) -> list[PoseResult]:
