@@ -409,7 +409,9 @@ class _Silhouette:
         vx, vy = V[:, 0:1], V[:, 1:2]
         c0 = V[:, 2:3] * R[2] - np.asarray(t, dtype=float) @ R
         rows = [vx * r0 + vy * r1, vx * r1 - vy * r0, np.tile(r0, (self.K, 1)), np.tile(r1, (self.K, 1)), c0]
-        self.M = np.stack([r @ K_.T for r in rows]).reshape(5, -1)
+        M = np.stack([r @ K_.T for r in rows])  # (5, K, 3)
+        # image points as complex numbers u + i v: (Q @ Mc) / (Q @ Mz) for Q = [cos, sin, x, y, 1] (n, 5)
+        self.Mc, self.Mz = M[..., 0] + 1j * M[..., 1], np.ascontiguousarray(M[..., 2])
         local = pix - self.origin
         self.pix = np.vstack([local[:, 0], local[:, 1], np.ones(len(pix))]).astype(np.float32)  # (3, N)
         obs = np.asarray(obs, dtype=float)
@@ -419,32 +421,50 @@ class _Silhouette:
         self.empty_weight = float(empty_weight)
         piece = np.repeat(np.arange(len(self.sizes)), self.sizes)
         self.other_piece = piece[:, None] != piece[None, :]  # (K, K): edge slot and vertex of different pieces
+        self._set_widths([0] * len(self.sizes))
         self.evaluations = 0  # batched cost evaluations (for profiling)
 
-    def project(self, P: np.ndarray) -> np.ndarray:
-        """Image points (n, K, 2) of the model's vertices at poses P (n, 3) = (x, y, yaw), relative to
-        ``origin`` (px)."""
+    def _set_widths(self, widths: Sequence[int]) -> None:
+        """The edge slots evaluated: the first ``widths[j]`` of piece j's (the most edges of any of its
+        hulls so far; a hull's edges are repeated cyclically over its piece's slots, so these are all of
+        them)."""
+        self.widths = [int(w) for w in widths]
+        slots = np.concatenate([s0 + np.arange(w) for s0, w in zip(self.starts, self.widths, strict=True)])
+        self.cols = np.concatenate([slots, self.K + slots]).astype(np.int64)
+        self.E = len(slots)
+
+    @staticmethod
+    def _q(P: np.ndarray) -> np.ndarray:
         Q = np.empty((len(P), 5))
         np.cos(P[:, 2], out=Q[:, 0])
         np.sin(P[:, 2], out=Q[:, 1])
         Q[:, 2:4] = P[:, :2]
         Q[:, 4] = 1.0
-        h = (Q @ self.M).reshape(len(P), self.K, 3)
-        return h[..., :2] / h[..., 2:]
+        return Q
 
-    def hulls(self, uv: np.ndarray) -> np.ndarray:
-        """The hull order (n, 2 K) at the projected poses ``uv`` (n, K, 2): start vertex (columns 0..K-1)
-        and end vertex (columns K..2K-1) of an edge of piece j in the columns of piece j's vertices,
-        the hull's edges repeated cyclically; every hull runs with its inside on the left."""
-        n = len(uv)
+    def project(self, P: np.ndarray) -> np.ndarray:
+        """Image points (n, K) of the model's vertices at poses P (n, 3) = (x, y, yaw), relative to
+        ``origin``, as complex numbers u + i v (px)."""
+        Q = self._q(P)
+        return (Q @ self.Mc) / (Q @ self.Mz)
+
+    def hulls(self, z: np.ndarray) -> np.ndarray:
+        """The hull order (n, 2 K) at the projected poses ``z`` (n, K) (see :meth:`project`): start
+        vertex (columns 0..K-1) and end vertex (columns K..2K-1) of an edge of piece j in the columns of
+        piece j's vertices, the hull's edges repeated cyclically; every hull runs with its inside on the
+        left."""
+        n = len(z)
+        uv = np.stack([z.real, z.imag], axis=-1)
         f32 = uv.astype(np.float32)
         a = np.empty((n, self.K), np.int64)
         b = np.empty((n, self.K), np.int64)
-        for s0, k in zip(self.starts, self.sizes, strict=True):
+        width = list(self.widths)
+        for j, (s0, k) in enumerate(zip(self.starts, self.sizes, strict=True)):
             ar = np.arange(k)
             for i in range(n):
                 h = cv2.convexHull(f32[i, s0 : s0 + k], returnPoints=False).reshape(-1) + s0
                 m = len(h)
+                width[j] = max(width[j], m)
                 a[i, s0 : s0 + k] = h[ar % m]
                 b[i, s0 : s0 + k] = h[(ar + 1) % m]
         # orientation: every edge of a convex outline turns the same way about an inner point (its
@@ -457,52 +477,55 @@ class _Silhouette:
             turn = (da[..., 0] * db[..., 1] - da[..., 1] * db[..., 0]).sum(axis=1)
             flip = np.nonzero(turn < 0)[0]
             a[flip, s0 : s0 + k], b[flip, s0 : s0 + k] = b[flip, s0 : s0 + k], a[flip, s0 : s0 + k].copy()
+        if width != self.widths:
+            self._set_widths(width)
         return np.concatenate([a, b], axis=1)
 
-    def still_hull(self, uv: np.ndarray, order: np.ndarray, tol: float = 1e-4) -> np.ndarray:
-        """(n,) bool: the order (n, 2 K) still outlines the projected poses ``uv`` (n, K, 2): every vertex
-        of a piece is on the inner side of every one of its edges (cross product to ``tol`` px**2)."""
-        rows = np.arange(len(uv))[:, None]
-        pa = uv[rows, order[:, : self.K]]  # (n, K, 2)
-        e = uv[rows, order[:, self.K :]] - pa
-        r = uv[:, None] - pa[:, :, None]  # (n, edges, vertices, 2)
-        cross = e[:, :, None, 0] * r[..., 1] - e[:, :, None, 1] * r[..., 0]
+    def still_hull(self, z: np.ndarray, order: np.ndarray, tol: float = 1e-4) -> np.ndarray:
+        """(n,) bool: the order (n, 2 K) still outlines the projected poses ``z`` (n, K): every vertex of a
+        piece is on the inner side of every one of its edges (cross product to ``tol`` px**2)."""
+        rows = np.arange(len(z))[:, None]
+        pa = z[rows, order[:, : self.K]]  # (n, K)
+        e = z[rows, order[:, self.K :]] - pa
+        cross = (np.conj(e)[:, :, None] * (z[:, None, :] - pa[:, :, None])).imag  # (n, edges, vertices)
         return ((cross >= -tol) | self.other_piece).all(axis=(1, 2))
 
     def cost(self, P: np.ndarray, order: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Negative soft IoU (n,) at poses P (n, 3); the hull order used (``order`` when given, see
-        :meth:`hulls`; computed when None) and the projected vertices (n, K, 2)."""
+        :meth:`hulls`; computed when None) and the projected vertices (n, K) (see :meth:`project`)."""
         self.evaluations += 1
         n = len(P)
-        uv = self.project(P)
+        z = self.project(P)
         if order is None:
-            order = self.hulls(uv)
-        g = uv.reshape(-1, 2)[order + (np.arange(n) * self.K)[:, None]]  # (n, 2K, 2)
-        pa = g[:, : self.K]
-        e = g[:, self.K :] - pa
-        # inward unit normal (-ey, ex) / |e|, scaled by the ramp; offset + 1/2: coverage before clipping
-        s = self.inv_ramp / (np.sqrt(e[..., 0] ** 2 + e[..., 1] ** 2) + 1e-12)
-        A = np.empty((n, self.K, 3), np.float32)
-        A[..., 0] = -e[..., 1] * s
-        A[..., 1] = e[..., 0] * s
-        A[..., 2] = 0.5 - (pa[..., 0] * A[..., 0] + pa[..., 1] * A[..., 1])
-        d = A @ self.pix  # (n, K, N): ramp-scaled signed distance of every pixel to every edge's line, + 1/2
-        cov = None
-        for s0, k in zip(self.starts, self.sizes, strict=True):  # inside a piece: inside all its edges
-            dj = d[:, s0 : s0 + k].min(axis=1)
+            order = self.hulls(z)
+        E = self.E
+        g = np.take(z, order[:, self.cols].T + np.arange(n) * self.K)  # (2E, n): every edge's start, then its end
+        pa = g[:E]
+        e = g[E:] - pa
+        # inward unit normal i e / |e| (the hulls run with their inside on the left), scaled by the ramp;
+        # the offset + 1/2: the coverage before clipping
+        nrm = e * (1j * self.inv_ramp / (np.abs(e) + 1e-12))
+        A = np.empty((E, n, 3), np.float32)
+        A[..., 0] = nrm.real
+        A[..., 1] = nrm.imag
+        A[..., 2] = 0.5 - (pa * np.conj(nrm)).real
+        d = (A.reshape(E * n, 3) @ self.pix).reshape(E, n, -1)  # ramp-scaled signed distances + 1/2
+        cov, e0 = None, 0
+        for w in self.widths:  # inside a piece: inside all its edges
+            dj = d[e0 : e0 + w].min(axis=0)
             cov = dj if cov is None else np.maximum(cov, dj, out=cov)  # inside the model: inside a piece
+            e0 += w
         np.maximum(cov, 0.0, out=cov)
         np.minimum(cov, 1.0, out=cov)  # the model's soft coverage of every pixel
         inter, covered = (cov.astype(np.float64) @ self.weights).T
         union = inter + self.empty_weight * (covered - inter) + (self.obs_sum - inter)
-        return -inter / np.maximum(union, 1e-6), order, uv
+        return -inter / np.maximum(union, 1e-6), order, z
 
 
 _PATTERN = np.array(  # the moves of one pattern-search round (the current point's cost is known)
     [[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1], [1, 1, 0], [-1, -1, 0]],
     dtype=float,
 )
-MIN_STEP = 2.5e-4
 
 
 def _pattern_search(
@@ -1007,7 +1030,7 @@ class PoseEstimator:
                     P = np.vstack([P, [xy0[0], xy0[1], a]])
             step0 = (0.0015, 0.0015, math.radians(2.0)) if warm else (0.004, 0.004, math.radians(6.0))
             rounds = self.config.refine_iters // 2 if warm else self.config.refine_iters
-            params, costs = _pattern_search(P, sil, rounds, step0=step0, min_step=MIN_STEP)
+            params, costs = _pattern_search(P, sil, rounds, step0=step0)
             charged = costs + self._stud_charge(shape, params, up_dir, cam, table_z)
             k = int(np.argmin(charged))
             if best is None or charged[k] < best[4]:
