@@ -29,6 +29,7 @@ for an asymmetric model or a block lying on a side, whose origin is off the foot
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 from collections.abc import Mapping, Sequence
@@ -361,6 +362,13 @@ def _asymmetric(pieces: Sequence[np.ndarray], tol: float = 0.002) -> bool:
     return any(float(np.linalg.norm(np.asarray(v)[:, :2].mean(axis=0))) > tol for v in pieces)
 
 
+@functools.cache
+def _cyclic(k: int) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """For a hull of m edges (m = 1..k) listed over k slots: the index of every slot's edge and of its
+    end vertex in the hull's vertex list (the edges repeated cyclically)."""
+    return {m: (np.arange(k) % m, (np.arange(k) + 1) % m) for m in range(1, k + 1)}
+
+
 class _Silhouette:
     """The fit's objective for one shape and one detection: negative soft IoU of the projected model with
     the observed mask on the sampled pixels. Everything that does not depend on the pose (the model's
@@ -421,6 +429,8 @@ class _Silhouette:
         self.empty_weight = float(empty_weight)
         piece = np.repeat(np.arange(len(self.sizes)), self.sizes)
         self.other_piece = piece[:, None] != piece[None, :]  # (K, K): edge slot and vertex of different pieces
+        self.mean_of_piece = (piece[:, None] == np.arange(len(self.sizes))[None, :]) / np.asarray(self.sizes, float)
+        self._cyclic = [_cyclic(k) for k in self.sizes]
         self._set_widths([0] * len(self.sizes))
         self.evaluations = 0  # batched cost evaluations (for profiling)
 
@@ -454,29 +464,30 @@ class _Silhouette:
         piece j's vertices, the hull's edges repeated cyclically; every hull runs with its inside on the
         left."""
         n = len(z)
-        uv = np.stack([z.real, z.imag], axis=-1)
-        f32 = uv.astype(np.float32)
         a = np.empty((n, self.K), np.int64)
         b = np.empty((n, self.K), np.int64)
         width = list(self.widths)
         for j, (s0, k) in enumerate(zip(self.starts, self.sizes, strict=True)):
-            ar = np.arange(k)
+            pts = np.empty((n, k, 2), np.float32)
+            pts[..., 0] = z[:, s0 : s0 + k].real
+            pts[..., 1] = z[:, s0 : s0 + k].imag
+            cyc = self._cyclic[j]
             for i in range(n):
-                h = cv2.convexHull(f32[i, s0 : s0 + k], returnPoints=False).reshape(-1) + s0
+                h = cv2.convexHull(pts[i], returnPoints=False).reshape(-1) + s0
                 m = len(h)
                 width[j] = max(width[j], m)
-                a[i, s0 : s0 + k] = h[ar % m]
-                b[i, s0 : s0 + k] = h[(ar + 1) % m]
-        # orientation: every edge of a convex outline turns the same way about an inner point (its
-        # vertex mean); edges the wrong way round are reversed
+                ia, ib = cyc[m]
+                a[i, s0 : s0 + k] = h[ia]
+                b[i, s0 : s0 + k] = h[ib]
+        # orientation: every edge of a convex outline turns the same way about an inner point (the
+        # piece's vertex mean); a hull the wrong way round has its edges reversed
         rows = np.arange(n)[:, None]
-        pa, pb = uv[rows, a], uv[rows, b]
-        for s0, k in zip(self.starts, self.sizes, strict=True):
-            c = uv[:, s0 : s0 + k].mean(axis=1, keepdims=True)
-            da, db = pa[:, s0 : s0 + k] - c, pb[:, s0 : s0 + k] - c
-            turn = (da[..., 0] * db[..., 1] - da[..., 1] * db[..., 0]).sum(axis=1)
-            flip = np.nonzero(turn < 0)[0]
-            a[flip, s0 : s0 + k], b[flip, s0 : s0 + k] = b[flip, s0 : s0 + k], a[flip, s0 : s0 + k].copy()
+        first = np.asarray(self.starts)
+        c = z @ self.mean_of_piece  # (n, pieces)
+        turn = (np.conj(z[rows, a[:, first]] - c) * (z[rows, b[:, first]] - c)).imag
+        for i, j in zip(*np.nonzero(turn < 0), strict=True):
+            s0, k = self.starts[j], self.sizes[j]
+            a[i, s0 : s0 + k], b[i, s0 : s0 + k] = b[i, s0 : s0 + k], a[i, s0 : s0 + k].copy()
         if width != self.widths:
             self._set_widths(width)
         return np.concatenate([a, b], axis=1)
