@@ -573,13 +573,25 @@ def _pattern_search(
         if better.any():
             mi = ids[better]
             rows = np.nonzero(better)[0] * k + j[better]
-            P[mi] = cand[rows]
-            cost[mi] = cc[better, j[better]]
             # the cost at a point that moved is exact when the reused order still outlines it (the
-            # usual case); where it does not, the order is found again and the cost evaluated again
+            # usual case); where it does not, the order is found again and the cost evaluated again,
+            # and the move is undone (the step halves) unless that cost is still better: a cost
+            # found with an order that is no longer the outline can be too good, and the search would
+            # go to and fro between two points
             redo = ~sil.still_hull(uv[rows], order[mi])
             if redo.any():
-                cost[mi[redo]], order[mi[redo]], _ = sil.cost(P[mi[redo]])
+                ri, rr = mi[redo], rows[redo]
+                c_new, o_new, _ = sil.cost(cand[rr])
+                ok = c_new < cost[ri] - 1e-9
+                order[ri[ok]] = o_new[ok]
+                cost[ri[ok]] = c_new[ok]
+                P[ri[ok]] = cand[rr[ok]]
+                back = ri[~ok]
+                step[back] /= 2
+                active[back[step[back, 0] < min_step]] = False
+                mi, rows = mi[~redo], rows[~redo]
+            P[mi] = cand[rows]
+            cost[mi] = cc.reshape(-1)[rows]
     return P, cost
 
 
