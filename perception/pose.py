@@ -554,25 +554,20 @@ def _pattern_search(
     P = P0.astype(float).copy()
     step = np.tile(np.asarray(step0, dtype=float), (len(P), 1))
     cost, order, _ = sil.cost(P)
-    active = np.ones(len(P), bool)
-    rounds = 0
     k = len(_PATTERN)
-    while active.any() and rounds < max_rounds:
-        rounds += 1
-        ids = np.nonzero(active)[0]
+    ids = np.arange(len(P))  # the active points: position step not yet below min_step
+    for _ in range(max_rounds):
+        if not len(ids):
+            break
         cand = (P[ids, None, :] + _PATTERN[None] * step[ids, None, :]).reshape(-1, 3)
         # the neighbours reuse their centre's hull order (a step of a few mm or degrees seldom
         # changes which corners outline a piece)
         cc, _, uv = sil.cost(cand, np.repeat(order[ids], k, axis=0))
-        cc = cc.reshape(len(ids), k)
-        j = np.argmin(cc, axis=1)
-        better = cc[np.arange(len(ids)), j] < cost[ids] - 1e-9
-        st = ids[~better]
-        step[st] /= 2
-        active[st[step[st, 0] < min_step]] = False
-        if better.any():
-            mi = ids[better]
-            rows = np.nonzero(better)[0] * k + j[better]
+        rows = np.arange(0, len(cc), k) + cc.reshape(-1, k).argmin(axis=1)
+        better = cc[rows] < cost[ids] - 1e-9
+        mi, rows = ids[better], rows[better]
+        step[ids[~better]] /= 2
+        if len(mi):
             # the cost at a point that moved is exact when the reused order still outlines it (the
             # usual case); where it does not, the order is found again and the cost evaluated again,
             # and the move is undone (the step halves) unless that cost is still better: a cost
@@ -586,12 +581,11 @@ def _pattern_search(
                 order[ri[ok]] = o_new[ok]
                 cost[ri[ok]] = c_new[ok]
                 P[ri[ok]] = cand[rr[ok]]
-                back = ri[~ok]
-                step[back] /= 2
-                active[back[step[back, 0] < min_step]] = False
+                step[ri[~ok]] /= 2
                 mi, rows = mi[~redo], rows[~redo]
             P[mi] = cand[rows]
-            cost[mi] = cc.reshape(-1)[rows]
+            cost[mi] = cc[rows]
+        ids = ids[step[ids, 0] >= min_step]
     return P, cost
 
 
@@ -615,6 +609,11 @@ class PoseEstimator:
         self.class_shapes = {k: tuple(v) for k, v in class_shapes.items()}
         self.config = config or PoseConfig()
         self.max_top = max(s.height for v in self.class_shapes.values() for s in v)
+        # per class: (shape, long and short footprint side, index of its face group in FACE_GROUPS)
+        self._shape_info = {
+            k: [(s, max(s.footprint), min(s.footprint), FACE_GROUPS.index(s.group)) for s in v]
+            for k, v in self.class_shapes.items()
+        }
 
     # --- public -------------------------------------------------------------------------------
     def estimate(
@@ -943,19 +942,17 @@ class PoseEstimator:
         # the measured sizes are noisier where the depth is (far end of the table): widen the tolerances
         hs = math.hypot(cfg.height_sigma, cfg.height_noise_gain * noise)
         ds = math.hypot(cfg.dim_sigma, cfg.noise_gain * noise)
-        probs = np.asarray(det.class_probs, dtype=float).reshape(-1)
-        faces = np.asarray(det.face_probs, dtype=float).reshape(-1)
+        probs = np.asarray(det.class_probs, dtype=float).reshape(-1).tolist()
+        faces = np.asarray(det.face_probs, dtype=float).reshape(-1).tolist()
+        e0, e1 = float(extents[0]), float(extents[1])
         out = []
         for ci, cname in enumerate(names):
             if cname not in self.class_shapes:
                 continue
             pc = probs[ci] if ci < len(probs) else 0.0
-            for shape in self.class_shapes[cname]:
-                fl, fs = max(shape.footprint), min(shape.footprint)
-                dim_cost = (
-                    ((top - shape.height) / hs) ** 2 + ((extents[0] - fl) / ds) ** 2 + ((extents[1] - fs) / ds) ** 2
-                )
-                pf = faces[FACE_GROUPS.index(shape.group)] if len(faces) == 3 else 1.0 / 3
+            for shape, fl, fs, gi in self._shape_info[cname]:
+                dim_cost = ((top - shape.height) / hs) ** 2 + ((e0 - fl) / ds) ** 2 + ((e1 - fs) / ds) ** 2
+                pf = faces[gi] if len(faces) == 3 else 1.0 / 3
                 prior = cfg.weight_detector * (math.log(pc + 1e-4) + math.log(pf + 1e-3))
                 out.append((prior - 0.5 * dim_cost, prior, cname, shape))
         if not out:
