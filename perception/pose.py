@@ -13,9 +13,14 @@ Pure numpy + OpenCV (no torch, no ``megapick``). Per detection:
 3. **Hypothesis.** Every (class, resting shape) pair is scored by the detector's class and face
    probabilities and by how well its footprint and height match the measurement, so the measured
    dimensions confirm or correct the detector's class.
-4. **Silhouette fit.** ``(x, y, yaw)`` are refined by maximising the overlap of the projected box of the
-   chosen hypothesis with the observed above-table mask in the image (anti-aliased polygon, soft IoU,
-   Nelder-Mead). The image silhouette is sharp to a pixel where the noisy depth is not.
+4. **Silhouette fit.** ``(x, y, yaw)`` are refined by maximising the overlap of the projected model of
+   the chosen hypothesis (and of the shapes of the same size, which the silhouette decides between)
+   with the observed above-table mask in the image (or a segmenter's mask; union of convex pieces with
+   a linear edge ramp, soft IoU on a pixel sub-grid), by a batched pattern search. The image
+   silhouette is sharp to a pixel where the noisy depth is not. Cost: the pixels and the model are
+   converted once per fit (:class:`_Silhouette`), so that one evaluation of a batch of poses is a fixed
+   handful of numpy operations; a pose's hull order (which corners outline each piece) is found with
+   OpenCV and reused for the neighbours of a search point as long as it still outlines them.
 5. **Merge.** Estimates of the same block (centres closer than half the smaller footprint side) are
    merged, the higher score kept.
 
@@ -355,6 +360,17 @@ def _percentile(a: np.ndarray, q: float | Sequence[float]) -> np.ndarray:
     # numpy's lerp: from the nearer end
     out = np.where(t >= 0.5, y - (y - x) * (1 - t), x + (y - x) * t)
     return out if np.ndim(q) else out[0]
+
+
+def _median(a: np.ndarray) -> np.ndarray:
+    """``np.median(a, axis=0)`` by a partial sort (the mean of the two middle values for an even count)."""
+    a = np.asarray(a)
+    n = a.shape[0]
+    h = n // 2
+    if n % 2:
+        return np.partition(a, h, axis=0)[h]
+    part = np.partition(a, (h - 1, h), axis=0)
+    return (part[h - 1] + part[h]) / 2
 
 
 def _asymmetric(pieces: Sequence[np.ndarray], tol: float = 0.002) -> bool:
@@ -902,7 +918,7 @@ class PoseEstimator:
         """Top-view centre (2,), principal axes (2, 2) (columns; long first), extents (long, short) (m)
         and the points' median depth along the optical axis (m)."""
         xy = pts[:, :2]
-        c = _percentile(xy, 50.0)
+        c = _median(xy)
         cov = np.cov((xy - c).T) if len(xy) > 2 else np.eye(2) * 1e-6
         ray = pts - np.asarray(camera.position)[None, :]
         ray /= np.linalg.norm(ray, axis=1, keepdims=True)
@@ -927,7 +943,7 @@ class PoseEstimator:
         if ext[1] > ext[0]:
             ext = ext[::-1]
             v = v[:, ::-1]
-        return centre, v, ext, float(_percentile(zc, 50.0))
+        return centre, v, ext, float(_median(zc))
 
     def _rank(
         self, det: DetectionLike, names: Sequence[str], top: float, extents: np.ndarray, noise: float = 0.0

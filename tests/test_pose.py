@@ -237,3 +237,150 @@ def test_yaw_scan_recovers_from_a_wrong_long_axis(monkeypatch: pytest.MonkeyPatc
     (r,) = est.estimate([det], cam.point_cloud(depth), cam, TABLE_Z, NAMES)
     good = math.degrees(yaw_error(r.yaw, 0.3, math.pi)) < 2.0 and np.linalg.norm(r.center[:2] - [0.5, 0.45]) < 0.003
     assert good == (scan > 0), (scan, r.yaw, r.center)
+
+
+# --- the silhouette fit's internals -----------------------------------------------------------------
+
+
+def _fit_setup(yaw_true: float = 0.4) -> tuple:
+    """A 2-piece model (a box and a narrower top block) on the table, the camera tuple of the fit, a
+    pixel sub-grid around it and its mask at the true pose (x, y, yaw) = (0.5, 0.5, yaw_true)."""
+    from perception.pose import _Silhouette
+
+    cam = camera()
+    T = np.asarray(cam.T_world_cam)
+    cam_t = (T[:3, :3], T[:3, 3], float(cam.fx), float(cam.fy), float(cam.cx), float(cam.cy))
+    box = np.array([[sx * 0.0155, sy * 0.0315, z] for sx in (-1, 1) for sy in (-1, 1) for z in (0.008, 0.0375)])
+    top = np.array([[sx * 0.010, sy * 0.025, z] for sx in (-1, 1) for sy in (-1, 1) for z in (0.0375, 0.057)])
+    pieces = [box + [0, 0, TABLE_Z], top + [0, 0, TABLE_Z]]
+    truth = np.array([0.5, 0.5, yaw_true])
+    uv, _ = cam.project(np.array([[0.5, 0.5, TABLE_Z]]))
+    u, v = np.meshgrid(np.arange(-45, 46, 3) + uv[0, 0], np.arange(-45, 46, 3) + uv[0, 1])
+    pix = np.stack([u.ravel(), v.ravel()], axis=1)
+    cov_true = _reference_coverage(cam, pieces, pix, truth, 3.0)
+    obs = (cov_true > 0.5).astype(float)
+    return _Silhouette(pieces, pix, obs, cam_t, ramp=3.0), cam, pieces, pix, obs, truth
+
+
+def _reference_coverage(cam: CameraModel, pieces, pix: np.ndarray, pose: np.ndarray, ramp: float) -> np.ndarray:
+    """Soft coverage of the pixels by the model at ``pose``, straight from the definition: OpenCV's hull
+    of every piece's projected vertices, signed distance to its nearest edge line, linear ramp, union."""
+    import cv2
+
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    cov = np.zeros(len(pix))
+    for v in pieces:
+        w = np.column_stack([c * v[:, 0] - s * v[:, 1] + pose[0], s * v[:, 0] + c * v[:, 1] + pose[1], v[:, 2]])
+        uv, _ = cam.project(w)
+        hull = cv2.convexHull(uv.astype(np.float32)).reshape(-1, 2).astype(float)
+        centre = hull.mean(axis=0)
+        sd = np.full(len(pix), np.inf)
+        for a, b in zip(hull, np.roll(hull, -1, axis=0), strict=True):
+            e = b - a
+            nrm = np.array([-e[1], e[0]]) / np.linalg.norm(e)
+            if (centre - a) @ nrm < 0:
+                nrm = -nrm
+            sd = np.minimum(sd, (pix - a) @ nrm)
+        cov = np.maximum(cov, np.clip(sd / ramp + 0.5, 0.0, 1.0))
+    return cov
+
+
+def _reference_cost(cam, pieces, pix, obs, pose, ramp: float = 3.0) -> float:
+    cov = _reference_coverage(cam, pieces, pix, pose, ramp)
+    inter = np.minimum(cov, obs).sum()
+    return -inter / (inter + (cov.sum() - inter) + (obs.sum() - inter))
+
+
+def test_silhouette_cost_matches_the_definition() -> None:
+    """The batched soft-IoU cost equals a direct evaluation (per pose, per piece, per edge) to float32
+    precision, for poses around the truth and far from it."""
+    sil, cam, pieces, pix, obs, truth = _fit_setup()
+    rng = np.random.default_rng(3)
+    P = truth + rng.normal(0.0, 1.0, (12, 3)) * [0.006, 0.006, 0.4]
+    cost, order, z = sil.cost(P)
+    ref = np.array([_reference_cost(cam, pieces, pix, obs, p) for p in P])
+    assert np.abs(cost - ref).max() < 2e-5, np.abs(cost - ref).max()
+    assert cost.min() >= -1.0 and cost.max() <= 0.0
+    # the projected vertices are the camera's
+    w = pieces[0][0] + [truth[0], truth[1], 0.0]
+    uv, _ = cam.project(w[None])
+    z0 = sil.project(np.array([[truth[0], truth[1], 0.0]]))[0, 0] + sil.origin[0] + 1j * sil.origin[1]
+    assert abs(z0 - (uv[0, 0] + 1j * uv[0, 1])) < 1e-6
+
+
+def test_reused_hull_order_checked() -> None:
+    """A hull order is kept for a pose moved a little (and then gives the exact cost); for a pose turned
+    by 90 deg it no longer outlines the model, which ``still_hull`` reports (the case that must fail),
+    and the cost found with it is wrong."""
+    sil, *_ = _fit_setup()
+    P = np.array([[0.5, 0.5, 0.4]])
+    _, order, _ = sil.cost(P)
+    near = P + [0.0005, -0.0005, 0.01]
+    c_reused, _, z_near = sil.cost(near, order)
+    c_fresh, _, _ = sil.cost(near)
+    assert sil.still_hull(z_near, order).all()
+    assert abs(c_reused[0] - c_fresh[0]) < 1e-9
+    far = P + [0.0, 0.0, math.pi / 2]
+    c_stale, _, z_far = sil.cost(far, order)
+    c_exact, _, _ = sil.cost(far)
+    assert not sil.still_hull(z_far, order).any()
+    assert abs(c_stale[0] - c_exact[0]) > 1e-3
+
+
+def test_pattern_search_converges_and_reports_exact_costs() -> None:
+    """From starts a few mm and degrees off, the search finds the true pose (the mask is the model's own
+    silhouette), never ends worse than it started and returns the exact cost at its result."""
+    from perception.pose import _pattern_search
+
+    sil, _, _, _, _, truth = _fit_setup()
+    P0 = truth + np.array([[0.006, -0.004, 0.15], [-0.005, 0.003, -0.1], [0.0, 0.0, 0.0]])
+    start, _, _ = sil.cost(P0)
+    P, cost = _pattern_search(P0, sil, 40)
+    exact, _, _ = sil.cost(P)
+    assert np.abs(cost - exact).max() < 1e-9
+    assert (cost <= start + 1e-12).all()
+    assert np.abs(P[:, :2] - truth[:2]).max() < 0.001
+    assert np.abs(P[:, 2] - truth[2]).max() < math.radians(1.5)
+    # with no rounds it stays where it started (the case that must fail to converge)
+    P_none, _ = _pattern_search(P0[:1], sil, 0)
+    assert np.allclose(P_none, P0[:1])
+
+
+def test_percentile_matches_numpy() -> None:
+    """The partial-sort percentile and median give numpy's values exactly."""
+    from perception.pose import _median, _percentile
+
+    rng = np.random.default_rng(2)
+    for n in (1, 2, 5, 64, 1001):
+        a = rng.normal(size=(n, 2))
+        for q in (0.0, 3.0, 50.0, 93.0, 97.0, 100.0):
+            assert np.array_equal(_percentile(a, q), np.percentile(a, q, axis=0))
+        assert np.array_equal(_median(a), np.median(a, axis=0)) and np.array_equal(_median(a[:, 1]), np.median(a[:, 1]))
+        lo, hi = _percentile(a, (3.0, 97.0))
+        assert np.array_equal(lo, np.percentile(a, 3.0, axis=0)) and np.array_equal(hi, np.percentile(a, 97.0, axis=0))
+
+
+def test_pixel_ownership_nearest_box_centre(estimator: PoseEstimator) -> None:
+    """Each pixel of overlapping boxes belongs to the detection whose box centre is nearest (normalised by
+    box size); a tie goes to the earlier detection: the same as painting the boxes in order."""
+    H, W = 120, 160
+    boxes = [(20.0, 20.0, 80.0, 70.0), (60.0, 40.0, 120.0, 100.0), (20.0, 20.0, 80.0, 70.0)]
+    boxes.append((150.0, 110.0, 200.0, 150.0))
+    dets = [FakeDetection(b, "X1-Y2-Z2", 0.9, np.ones(len(NAMES)), np.ones(3)) for b in boxes]
+    regions = estimator._regions(dets, H, W)
+    best = np.full((H, W), np.inf)
+    owner = np.full((H, W), -1)
+    for i, r in enumerate(regions):
+        if r is None:
+            continue
+        u0, v0, u1, v1 = r[:4]
+        d = estimator._box_distance(r, u0, v0, u1, v1)
+        take = d < best[v0:v1, u0:u1]
+        best[v0:v1, u0:u1][take] = d[take]
+        owner[v0:v1, u0:u1][take] = i
+    for i, r in enumerate(regions):
+        u0, v0, u1, v1 = r[:4]
+        mine = estimator._owned(i, regions)
+        assert np.array_equal(mine, owner[v0:v1, u0:u1] == i), i
+    assert not estimator._owned(2, regions).any()  # the duplicate of box 0 loses every tie
+    assert regions[3][2] == W and regions[3][3] == H  # clipped to the image
