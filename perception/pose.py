@@ -419,9 +419,9 @@ class _Silhouette:
         R = np.asarray(R, dtype=float)
         pieces = [np.asarray(v, dtype=float) for v in pieces]
         self.sizes = [len(v) for v in pieces]
-        self.starts = [int(s) for s in np.cumsum([0, *self.sizes[:-1]])]
+        self.starts = [int(s) for s in np.cumsum([0, *self.sizes[:-1]])][: len(self.sizes)]
         self.K = sum(self.sizes)
-        V = np.concatenate(pieces)
+        V = np.concatenate(pieces) if pieces else np.zeros((0, 3))
         pix = np.asarray(pix, dtype=float)
         # pixels relative to their mean (float32 keeps 1e-5 px there)
         self.origin = pix.mean(axis=0) if len(pix) else np.zeros(2)
@@ -455,7 +455,8 @@ class _Silhouette:
         hulls so far; a hull's edges are repeated cyclically over its piece's slots, so these are all of
         them)."""
         self.widths = [int(w) for w in widths]
-        slots = np.concatenate([s0 + np.arange(w) for s0, w in zip(self.starts, self.widths, strict=True)])
+        pieces = zip(self.starts, self.widths, strict=True)
+        slots = np.concatenate([np.zeros(0, np.int64), *(s0 + np.arange(w) for s0, w in pieces)])
         self.cols = np.concatenate([slots, self.K + slots]).astype(np.int64)
         self.E = len(slots)
 
@@ -523,6 +524,8 @@ class _Silhouette:
         self.evaluations += 1
         n = len(P)
         z = self.project(P)
+        if not self.K:  # no model above the mask's floor: it covers nothing
+            return np.zeros(n), np.zeros((n, 0), np.int64), z
         if order is None:
             order = self.hulls(z)
         E = self.E

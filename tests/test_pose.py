@@ -384,3 +384,16 @@ def test_pixel_ownership_nearest_box_centre(estimator: PoseEstimator) -> None:
         assert np.array_equal(mine, owner[v0:v1, u0:u1] == i), i
     assert not estimator._owned(2, regions).any()  # the duplicate of box 0 loses every tie
     assert regions[3][2] == W and regions[3][3] == H  # clipped to the image
+
+
+def test_empty_model_covers_nothing() -> None:
+    """A model with no piece above the mask's floor covers no pixel: cost 0 and the search stays put."""
+    from perception.pose import _pattern_search, _Silhouette
+
+    cam = camera()
+    T = np.asarray(cam.T_world_cam)
+    sil = _Silhouette([], np.zeros((5, 2)), np.ones(5), (T[:3, :3], T[:3, 3], cam.fx, cam.fy, cam.cx, cam.cy))
+    P0 = np.array([[0.5, 0.5, 0.3]])
+    assert np.array_equal(sil.cost(P0)[0], [0.0])
+    P, cost = _pattern_search(P0, sil, 10)
+    assert np.array_equal(P, P0) and np.array_equal(cost, [0.0])
