@@ -564,15 +564,17 @@ def _pattern_search(
     max_rounds: int,
     step0: tuple[float, float, float] = (0.004, 0.004, math.radians(6.0)),
     min_step: float = 2.5e-4,
+    init: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Batched pattern search of ``sil``'s cost from each start in P0 (m, 3) until the position step is
-    below ``min_step`` (m); returns the final poses (m, 3) and costs (m,).
+    below ``min_step`` (m); returns the final poses (m, 3) and costs (m,). ``init``: the starts' costs
+    (m,) and hull orders (m, 2 K) when already evaluated (``sil.cost(P0)[:2]``).
 
     Every round evaluates the moves of :data:`_PATTERN` around every active point at once; a point
     moves to its best neighbour when that is better, else its step halves."""
     P = P0.astype(float).copy()
     step = np.tile(np.asarray(step0, dtype=float), (len(P), 1))
-    cost, order, _ = sil.cost(P)
+    cost, order = (np.array(init[0], dtype=float), np.array(init[1])) if init is not None else sil.cost(P)[:2]
     k = len(_PATTERN)
     ids = np.arange(len(P))  # the active points: position step not yet below min_step
     for _ in range(max_rounds):
@@ -1053,6 +1055,7 @@ class PoseEstimator:
                 keep = [i if ch[i] <= ch[i + n_base] else i + n_base for i in range(n_base)]
                 P = P[keep]
             ew = self.config.empty_weight if shape.group != "upright" else 1.0
+            init = None
             sil = _Silhouette(pieces, pix, obs, cam, float(stride), ew)
             if not warm and self.config.yaw_scan > 0:
                 # the measured long axis can be far off (a partly hidden block): scan the yaw at the start
@@ -1061,15 +1064,20 @@ class PoseEstimator:
                 period = 2 * math.pi if (asym or shape.off_centre) else math.pi
                 scan = yaw0 + np.arange(self.config.yaw_scan) * period / self.config.yaw_scan
                 S = np.column_stack([np.full(len(scan), xy0[0]), np.full(len(scan), xy0[1]), scan])
-                sc = sil.cost(S)[0]
-                sc = sc + self._stud_charge(shape, S, up_dir, cam, table_z)
-                a = float(scan[int(np.argmin(sc))])
+                # the starts are evaluated in the same batch (the search begins from those costs)
+                c_all, o_all, _ = sil.cost(np.vstack([P, S]))
+                sc = c_all[len(P) :] + self._stud_charge(shape, S, up_dir, cam, table_z)
+                best_scan = int(np.argmin(sc))
+                a = float(scan[best_scan])
+                keep = np.arange(len(P))
                 near = [abs(wrap_angle(a - b)) < math.radians(15.0) for b in P[:, 2]]
                 if not any(near):
                     P = np.vstack([P, [xy0[0], xy0[1], a]])
+                    keep = np.append(keep, len(keep) + best_scan)
+                init = (c_all[keep], o_all[keep])
             step0 = (0.0015, 0.0015, math.radians(2.0)) if warm else (0.004, 0.004, math.radians(6.0))
             rounds = self.config.refine_iters // 2 if warm else self.config.refine_iters
-            params, costs = _pattern_search(P, sil, rounds, step0=step0)
+            params, costs = _pattern_search(P, sil, rounds, step0=step0, init=init)
             charged = costs + self._stud_charge(shape, params, up_dir, cam, table_z)
             k = int(np.argmin(charged))
             if best is None or charged[k] < best[4]:
