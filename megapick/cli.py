@@ -26,6 +26,7 @@ COMMANDS = {
     "dataset": "dataset",
     "train-detector": "train_detector",
     "train-classifier": "train_classifier",
+    "train-segmenter": "train_segmenter",
 }
 
 

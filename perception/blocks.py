@@ -1,9 +1,10 @@
 """The one entry point of RGB-D block perception: ``BlockPerception.perceive(rgb, depth, camera, table_z)``.
 
 It runs the detector (:mod:`perception.detector`) on the frame, looks at every detected box again at
-full resolution with the crop classifier (:mod:`perception.classifier`: class and resting face), and
-turns every detection into a block pose with :mod:`perception.pose` (class confirmed by the measured
-dimensions, position, yaw, resting face; duplicates merged, touching blocks separated).
+full resolution with the crop classifier (:mod:`perception.classifier`: class and resting face) and the
+crop segmenter (:mod:`perception.segmenter`: the block's pixels), and turns every detection into a block
+pose with :mod:`perception.pose` (class confirmed by the measured dimensions, position, yaw, resting
+face; duplicates merged, touching blocks separated).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ log = logging.getLogger(__name__)
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 DEFAULT_WEIGHTS = WEIGHTS_DIR / "detector.pt"
 DEFAULT_CLASSIFIER = WEIGHTS_DIR / "classifier.pt"
+DEFAULT_SEGMENTER = WEIGHTS_DIR / "segmenter.pt"
 
 
 @dataclass(frozen=True)
@@ -99,6 +101,10 @@ class BlockPerception:
             ``False`` runs without it (the detector's own class and face probabilities are used).
         blend: weight of the classifier in the combined class/face probabilities (geometric blend
             ``p_classifier**blend * p_detector**(1 - blend)``, renormalised); 1 uses the classifier alone.
+        segmenter: crop-segmenter weights (default: the shipped ``perception/weights/segmenter.pt``);
+            ``False`` takes each block's pixels from the depth instead (above the table, inside the box).
+        mask_boxes: replace each detection's box by the bounding box of its segmented pixels (when it has
+            at least ``PoseConfig.min_pixels`` of them); the detector's boxes are often a few pixels off.
 
     Raises:
         PerceptionError: missing/corrupt weights (names the path), ``class_dims`` that do not cover
@@ -116,9 +122,12 @@ class BlockPerception:
         threshold: float = 0.3,
         classifier: Path | bool | None = None,
         blend: float = 1.0,
+        segmenter: Path | bool | None = None,
+        mask_boxes: bool = True,
     ) -> None:
         from perception.classifier import BlockClassifier
         from perception.detector import Detector
+        from perception.segmenter import BlockSegmenter
 
         if not class_dims:
             raise PerceptionError("class_dims is empty")
@@ -134,6 +143,7 @@ class BlockPerception:
         if not 0.0 <= blend <= 1.0:
             raise PerceptionError(f"blend must be in [0, 1], got {blend}")
         self.blend = float(blend)
+        self.mask_boxes = bool(mask_boxes)
         self.classifier = None
         if classifier is not False:
             cpath = DEFAULT_CLASSIFIER if classifier in (None, True) else Path(classifier)
@@ -143,6 +153,10 @@ class BlockPerception:
                     f"classifier {cpath} knows classes {list(self.classifier.config.classes)}, "
                     f"the detector {list(self.detector.config.classes)}"
                 )
+        self.segmenter = None
+        if segmenter is not False:
+            spath = DEFAULT_SEGMENTER if segmenter in (None, True) else Path(segmenter)
+            self.segmenter = BlockSegmenter.load(spath)
         self.class_dims = {k: tuple(float(v) for v in d) for k, d in class_dims.items()}
         self.pose = PoseEstimator(class_shapes, pose_config)
         self.last_timing: dict[str, float] = {}
@@ -174,13 +188,22 @@ class BlockPerception:
         if self.classifier is not None and dets:
             dets = self._reclassify(rgb, height, dets)
         t1 = time.perf_counter()
+        masks = None
+        if self.segmenter is not None and dets:
+            masks = self.segmenter.predict(rgb, height, np.array([d.box for d in dets], dtype=float))
+            if self.mask_boxes:
+                dets = [_mask_box(d, m, self.pose.config.min_pixels) for d, m in zip(dets, masks, strict=True)]
+        t_seg = time.perf_counter()
         cloud = None  # the pose step only needs the points inside the boxes
-        results = self.pose.estimate(dets, cloud, camera, table_z, self.detector.config.classes, depth=depth)
+        results = self.pose.estimate(
+            dets, cloud, camera, table_z, self.detector.config.classes, depth=depth, masks=masks
+        )
         t2 = time.perf_counter()
         self.last_timing = {
             "detect_s": t_det - t0,
             "classify_s": t1 - t_det,
-            "pose_s": t2 - t1,
+            "segment_s": t_seg - t1,
+            "pose_s": t2 - t_seg,
             "detections": float(len(dets)),
         }
         out = [
@@ -211,6 +234,16 @@ class BlockPerception:
             cls = self.classifier.config.classes[int(np.argmax(pc))]
             out.append(dataclasses.replace(d, cls=cls, class_probs=pc, face_probs=pf, up_dir=p.up_dir))
         return out
+
+
+def _mask_box(det, patch, min_pixels: int):
+    """The detection with its box replaced by its mask's bounding box (pixel edges), if the mask has
+    at least ``min_pixels`` pixels."""
+    vv, uu = np.nonzero(patch.mask)
+    if len(uu) < min_pixels:
+        return det
+    box = (patch.u0 + uu.min(), patch.v0 + vv.min(), patch.u0 + uu.max() + 1.0, patch.v0 + vv.max() + 1.0)
+    return dataclasses.replace(det, box=tuple(float(b) for b in box))
 
 
 def _blend(p: np.ndarray, q: np.ndarray, a: float) -> np.ndarray:

@@ -109,6 +109,20 @@ class CropNet(nn.Module):
 
 
 # --- input ------------------------------------------------------------------------------------
+def crop_geometry(box: Sequence[float], config: Any) -> tuple[float, float, float, float]:
+    """Where the crop of a box lies: its centre ``(cu, cv)`` in image pixels, the scale ``k`` (crop
+    pixels per image pixel) and its side in image pixels. A crop pixel ``(x, y)`` sees the image point
+    ``(cu + (x - S / 2) / k, cv + (y - S / 2) / k)`` (S = ``config.crop``).
+
+    Args:
+        box: (u0, v0, u1, v1) in image pixels.
+        config: anything with ``crop``, ``context`` and ``pad`` (a :class:`ClassifierConfig`).
+    """
+    u0, v0, u1, v1 = (float(b) for b in box)
+    side = config.context * max(u1 - u0, v1 - v0, 1.0) + config.pad
+    return (u0 + u1) / 2, (v0 + v1) / 2, config.crop / side, side
+
+
 def crop_inputs(
     rgb: np.ndarray, height: np.ndarray, boxes: np.ndarray, config: ClassifierConfig
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -118,7 +132,8 @@ def crop_inputs(
         rgb: (H, W, 3) uint8 full-resolution image.
         height: (H, W) height above the table (m), NaN = no depth.
         boxes: (n, 4) boxes (u0, v0, u1, v1) in pixels of ``rgb``.
-        config: the classifier's config.
+        config: the classifier's config (or any config with its input fields: ``crop``, ``context``,
+            ``pad``, ``use_depth``, ``image_height``).
 
     Returns:
         x (n, 5, crop, crop) float32 and scalars (n, 3) float32.
@@ -137,9 +152,7 @@ def crop_inputs(
         return x, sc
     for i, (u0, v0, u1, v1) in enumerate(boxes):
         bw, bh = max(u1 - u0, 1.0), max(v1 - v0, 1.0)
-        side = config.context * max(bw, bh) + config.pad
-        cu, cv = (u0 + u1) / 2, (v0 + v1) / 2
-        k = S / side  # crop pixels per image pixel
+        cu, cv, k, side = crop_geometry((u0, v0, u1, v1), config)
         # only the square around the box is converted (outside the image: zeros)
         a0, b0 = int(math.floor(cu - side / 2)) - 2, int(math.floor(cv - side / 2)) - 2
         a1, b1 = int(math.ceil(cu + side / 2)) + 3, int(math.ceil(cv + side / 2)) + 3
@@ -336,12 +349,18 @@ def _augment(
     flip = torch.rand(B, generator=gen) < 0.5
     x = torch.where(flip[:, None, None, None], x.flip(3), x)
     up = torch.where(flip[:, None], up * torch.tensor([-1.0, 1.0]), up)
+    return jitter_channels(x, gen), s, up
+
+
+def jitter_channels(x: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
+    """Colour channel permutation and gain/offset, height noise of crop inputs (B, 5, S, S)."""
+    B = x.shape[0]
     perm = torch.randperm(3, generator=gen)
     rgb = x[:, perm] * (0.8 + 0.4 * torch.rand(B, 1, 1, 1, generator=gen)) + 0.6 * (
         torch.rand(B, 1, 1, 1, generator=gen) - 0.5
     )
     hgt = x[:, 3:4] + 0.02 * torch.randn(x[:, 3:4].shape, generator=gen)
-    return torch.cat([rgb, hgt, x[:, 4:5]], dim=1), s, up
+    return torch.cat([rgb, hgt, x[:, 4:5]], dim=1)
 
 
 def _up_loss(raw: torch.Tensor, target: torch.Tensor) -> torch.Tensor:

@@ -26,7 +26,7 @@ import numpy as np
 
 HELP = "perception on fresh held-out frames: mAP@0.5, class accuracy, pose errors, latency"
 HELD_OUT_SEED = 9001
-TRAIN_SEEDS = (1,)  # seeds the shipped weights were trained on (see perception/weights/detector.json)
+TRAIN_SEEDS = (1, 2)  # seeds the shipped weights were trained on (see the records in perception/weights/)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -39,6 +39,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--no-classifier", action="store_true", help="the detector's classes and faces only")
     parser.add_argument("--blend", type=float, default=1.0, help="weight of the classifier against the detector")
+    parser.add_argument(
+        "--segmenter", type=Path, default=None, help="crop-segmenter weights (default: the shipped ones)"
+    )
+    parser.add_argument("--no-segmenter", action="store_true", help="block pixels from the depth instead")
+    parser.add_argument(
+        "--detector-boxes", action="store_true", help="keep the detector's boxes (default: from the segmented pixels)"
+    )
     parser.add_argument("--out", type=Path, default=Path("runs/bench-perception"), help="folder of the confusion image")
 
 
@@ -120,9 +127,11 @@ def benchmark(
     out_dir: Path | None = None,
     classifier: Path | bool | None = None,
     blend: float = 1.0,
+    segmenter: Path | bool | None = None,
+    mask_boxes: bool = True,
 ) -> dict[str, Any]:
-    """Run the whole perception step on ``frames`` fresh frames of dataset ``seed`` (``classifier``:
-    weights of the crop classifier, None the shipped ones, False none)."""
+    """Run the whole perception step on ``frames`` fresh frames of dataset ``seed`` (``classifier``,
+    ``segmenter``: weights of the crop classifier / segmenter, None the shipped ones, False none)."""
     from megapick.catalog import CATALOG
     from megapick.console import progress
     from megapick.dataset import iter_samples, label_edges
@@ -130,10 +139,11 @@ def benchmark(
     from perception.detector import MatchStats
 
     dims = {n: tuple(c.size) for n, c in CATALOG.items()}
-    bp = BlockPerception(dims, weights, classifier=classifier, blend=blend)
+    bp = BlockPerception(dims, weights, classifier=classifier, blend=blend, segmenter=segmenter, mask_boxes=mask_boxes)
     classes = bp.detector.config.classes
     shapes = {n: {s.name: s for s in v} for n, v in bp.pose.class_shapes.items()}
     stats = MatchStats(classes)
+    seg_s, pose_s = [], []
     lat, cpu, det_s, cls_s, pos_err, yaw_err, face_ok = [], [], [], [], [], [], []
     up_ok = up_n = any_ok = any_n = 0
     with progress() as bar:
@@ -153,6 +163,8 @@ def benchmark(
             cpu.append(time.process_time() - c0)
             det_s.append(bp.last_timing.get("detect_s", 0.0))
             cls_s.append(bp.last_timing.get("classify_s", 0.0))
+            seg_s.append(bp.last_timing.get("segment_s", 0.0))
+            pose_s.append(bp.last_timing.get("pose_s", 0.0))
             stats.add(
                 fi,
                 np.array([label_edges(b.box) for b in gts]).reshape(-1, 4),
@@ -197,7 +209,11 @@ def benchmark(
         "latency_max_ms": round(1000 * float(np.max(lat)), 2),
         "detector_latency_median_ms": round(1000 * float(np.median(det_s)), 2),
         "classifier_latency_median_ms": round(1000 * float(np.median(cls_s)), 2),
+        "segmenter_latency_median_ms": round(1000 * float(np.median(seg_s)), 2),
+        "pose_latency_median_ms": round(1000 * float(np.median(pose_s)), 2),
         "classifier": bp.classifier is not None,
+        "segmenter": bp.segmenter is not None,
+        "mask_boxes": bool(mask_boxes),
         "cpu_median_ms": round(1000 * float(np.median(cpu)), 2),
         "load_average": round(_load(), 2),
         "position_error_max_m": round(float(np.max(pos_err)), 5) if pos_err else None,
@@ -254,7 +270,17 @@ def run(args: argparse.Namespace) -> int:
     if args.seed in TRAIN_SEEDS:
         console.print(f"[yellow]warning:[/] seed {args.seed} was used for training; the figures are not held-out")
     classifier = False if args.no_classifier else args.classifier
-    r = benchmark(args.frames, args.seed, args.weights, args.out, classifier=classifier, blend=args.blend)
+    segmenter = False if args.no_segmenter else args.segmenter
+    r = benchmark(
+        args.frames,
+        args.seed,
+        args.weights,
+        args.out,
+        classifier=classifier,
+        blend=args.blend,
+        segmenter=segmenter,
+        mask_boxes=not args.detector_boxes,
+    )
     print_table(
         f"perception: {args.frames} frames, seed {args.seed}, {r['instances']} instances",
         ["metric", "value", "target"],
@@ -274,6 +300,8 @@ def run(args: argparse.Namespace) -> int:
             ("latency max (ms)", r["latency_max_ms"], ""),
             ("  of which detector, median (ms)", r["detector_latency_median_ms"], ""),
             ("  of which crop classifier, median (ms)", r["classifier_latency_median_ms"], ""),
+            ("  of which crop segmenter, median (ms)", r["segmenter_latency_median_ms"], ""),
+            ("  of which pose fit, median (ms)", r["pose_latency_median_ms"], ""),
             ("CPU time per frame, median (ms)", r["cpu_median_ms"], ""),
             ("machine load average (1 min)", r["load_average"], ""),
         ],

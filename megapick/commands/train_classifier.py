@@ -66,8 +66,7 @@ def run(args: argparse.Namespace) -> int:
 
     from megapick.catalog import CLASS_NAMES
     from megapick.console import console, print_table, progress
-    from megapick.dataset import dataset_files
-    from megapick.errors import MegapickError
+    from megapick.training_runs import command_line, data_seeds, initialised_from, split_frames
     from perception.classifier import (
         BlockClassifier,
         ClassifierConfig,
@@ -76,13 +75,7 @@ def run(args: argparse.Namespace) -> int:
         train_classifier,
     )
 
-    folders = [dataset_files(d) for d in args.data]
-    if len(folders[0]) <= args.val:
-        raise MegapickError(f"{len(folders[0])} frames in {args.data[0]}: need more than --val {args.val}")
-    val_files = folders[0][len(folders[0]) - args.val :]
-    train_files = folders[0][: len(folders[0]) - args.val] + [f for fs in folders[1:] for f in fs]
-    if args.frames:
-        train_files = train_files[: args.frames]
+    train_files, val_files = split_frames(args.data, args.val, args.frames)
     config = ClassifierConfig(classes=tuple(CLASS_NAMES), crop=args.crop, width=args.width, use_depth=not args.rgb_only)
     recipe = ClassifierTrainConfig(
         epochs=args.epochs,
@@ -109,15 +102,11 @@ def run(args: argparse.Namespace) -> int:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     result.classifier.save(args.out)
     last = result.history[-1]
-    index = {}
-    for d in args.data:
-        p = Path(d) / "index.json"
-        index[str(d)] = json.loads(p.read_text()).get("seed") if p.is_file() else None
     record = {
         "weights": args.out.name,
         "created": time.strftime("%Y-%m-%d %H:%M:%S"),
         "data": {
-            "folders": index,
+            "folders": data_seeds(args.data),
             "train_frames": len(train_files),
             "val_frames": len(val_files),
             "train_crops": len(crops),
@@ -125,20 +114,9 @@ def run(args: argparse.Namespace) -> int:
         },
         "classifier": asdict(config) | {"classes": list(config.classes)},
         "recipe": asdict(recipe) | {"jitters": args.jitters, "min_visible": args.min_visible},
-        "command": "megapick train-classifier "
-        + " ".join(f"--data {d}" for d in args.data)
-        + " "
-        + " ".join(
-            (f"--{k.replace('_', '-')}" if v is True else f"--{k.replace('_', '-')} {v}")
-            for k, v in vars(args).items()
-            if k not in ("_run", "debug", "command", "data") and v is not False
-        ),
+        "command": command_line("train-classifier", args),
         "training": describe(result),
-        "initialised_from": (
-            json.loads(args.init.with_suffix(".json").read_text())
-            if args.init is not None and args.init.with_suffix(".json").is_file()
-            else None
-        ),
+        "initialised_from": initialised_from(args.init),
         "validation": {k: last[k] for k in ("class_accuracy", "face_accuracy", "up_accuracy") if k in last},
     }
     args.out.with_suffix(".json").write_text(json.dumps(record, indent=1))
