@@ -922,23 +922,30 @@ class PoseEstimator:
     def _footprint(self, pts: np.ndarray, camera) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
         """Top-view centre (2,), principal axes (2, 2) (columns; long first), extents (long, short) (m)
         and the points' median depth along the optical axis (m)."""
-        xy = pts[:, :2]
+        pts = np.asarray(pts, dtype=float)
+        n = len(pts)
+        xy = np.ascontiguousarray(pts[:, :2].T).T  # (n, 2), each coordinate contiguous
         c = _median(xy)
-        cov = np.cov((xy - c).T) if len(xy) > 2 else np.eye(2) * 1e-6
-        ray = pts - np.asarray(camera.position)[None, :]
-        ray /= np.linalg.norm(ray, axis=1, keepdims=True)
+        d = xy - c
+        if n > 2:
+            dm = d - d.mean(axis=0)
+            cov = (dm.T @ dm) / (n - 1)
+        else:
+            cov = np.eye(2) * 1e-6
+        rel = pts - np.asarray(camera.position, dtype=float)
+        dist = np.sqrt(np.einsum("ij,ij->i", rel, rel))
         # depth noise is along the optical axis; along the ray its sigma is depth_sigma / cos(angle to axis)
         zaxis = np.asarray(camera.T_world_cam)[:3, 2]
-        cosang = np.clip(ray @ zaxis, 0.3, 1.0)
-        zc = (pts - np.asarray(camera.position)[None, :]) @ zaxis
+        zc = rel @ zaxis
+        cosang = np.clip(zc / dist, 0.3, 1.0)
         sig = self.config.depth_sigma * zc**2  # the sensor's sigma grows with the square of the depth
-        rxy = ray[:, :2] / cosang[:, None] * sig[:, None]
-        noise = (rxy.T @ rxy) / len(rxy)
+        rxy = rel[:, :2] * (sig / (dist * cosang))[:, None]  # the ray's horizontal part / cos * sigma
+        noise = (rxy.T @ rxy) / n
         corr = cov - noise
         w, v = np.linalg.eigh(corr)
         order = np.argsort(w)[::-1]
         v = v[:, order]
-        proj = (xy - c) @ v
+        proj = (v.T @ d.T).T  # (n, 2), each axis contiguous
         lo, hi = _percentile(proj, (3.0, 97.0))
         ext = (hi - lo) / 0.94
         # the noise widens the spread along each axis: take it off in quadrature
