@@ -22,7 +22,7 @@ import numpy as np
 
 from megapick.catalog import CATALOG
 from megapick.errors import MegapickError
-from megapick.workcell import TABLE_TOP_Z
+from megapick.workcell import TABLE_TOP_Z, table_area
 
 log = logging.getLogger(__name__)
 
@@ -153,7 +153,7 @@ class Perception:
 
             dims = {name: tuple(float(v) for v in c.size) for name, c in CATALOG.items()}
             try:
-                self._detector = BlockPerception(dims)
+                self._detector = BlockPerception(dims, workspace=table_area())
             except PerceptionError as exc:
                 raise MegapickError(
                     f"perception mode 'detector' is not available: {exc}; use --perception oracle"

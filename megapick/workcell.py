@@ -35,6 +35,13 @@ LEDGE = Box("ledge", (0.5, 0.08, 0.95), (1.0, 0.15, 0.15))  # x 0..1, y 0.005..0
 WALL = Box("wall", (0.5, -0.03, 1.35), (1.0, 0.02, 1.0))  # the plane y = -0.02, z 0.85..1.85 (front face at y=-0.02)
 STATIC_BOXES = (TABLE, LEDGE, WALL)
 
+
+def table_area() -> tuple[tuple[float, float], tuple[float, float]]:
+    """The table top's x and y ranges (m, world): where a block can lie."""
+    lo, hi = TABLE.lower, TABLE.upper
+    return (float(lo[0]), float(hi[0])), (float(lo[1]), float(hi[1]))
+
+
 ROBOT_BASE_XYZ = (0.5, 0.35, 1.75)  # hung upside down: rotated pi about x
 HOME_Q = (-0.32, -0.78, -2.56, -1.63, -1.57, 3.49)
 

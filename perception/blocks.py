@@ -105,6 +105,9 @@ class BlockPerception:
             ``False`` takes each block's pixels from the depth instead (above the table, inside the box).
         mask_boxes: replace each detection's box by the bounding box of its segmented pixels (when it has
             at least ``PoseConfig.min_pixels`` of them); the detector's boxes are often a few pixels off.
+        workspace: ``((x_min, x_max), (y_min, y_max))`` (m, world): blocks whose footprint centre falls
+            outside are dropped (the robot's links and the wall seen at the image's edge are not blocks);
+            None keeps all.
 
     Raises:
         PerceptionError: missing/corrupt weights (names the path), ``class_dims`` that do not cover
@@ -124,6 +127,7 @@ class BlockPerception:
         blend: float = 1.0,
         segmenter: Path | bool | None = None,
         mask_boxes: bool = True,
+        workspace: tuple[tuple[float, float], tuple[float, float]] | None = None,
     ) -> None:
         from perception.classifier import BlockClassifier
         from perception.detector import Detector
@@ -144,6 +148,16 @@ class BlockPerception:
             raise PerceptionError(f"blend must be in [0, 1], got {blend}")
         self.blend = float(blend)
         self.mask_boxes = bool(mask_boxes)
+        self.workspace = None
+        if workspace is not None:
+            try:
+                (x0, x1), (y0, y1) = workspace
+                ok = x0 < x1 and y0 < y1
+            except (TypeError, ValueError):
+                ok = False
+            if not ok:
+                raise PerceptionError(f"workspace must be ((x_min, x_max), (y_min, y_max)), got {workspace!r}")
+            self.workspace = ((float(x0), float(x1)), (float(y0), float(y1)))
         self.classifier = None
         if classifier is not False:
             cpath = DEFAULT_CLASSIFIER if classifier in (None, True) else Path(classifier)
@@ -185,15 +199,16 @@ class BlockPerception:
         height = height_map(depth, camera, table_z)
         dets = self.detector.detect(rgb, height if self.detector.config.use_depth else None)
         t_det = time.perf_counter()
-        if self.classifier is not None and dets:
-            dets = self._reclassify(rgb, height, dets)
-        t1 = time.perf_counter()
         masks = None
+        det_boxes = np.array([d.box for d in dets], dtype=float).reshape(-1, 4)
         if self.segmenter is not None and dets:
             masks = self.segmenter.predict(rgb, height, np.array([d.box for d in dets], dtype=float))
             if self.mask_boxes:
                 dets = [_mask_box(d, m, self.pose.config.min_pixels) for d, m in zip(dets, masks, strict=True)]
         t_seg = time.perf_counter()
+        if self.classifier is not None and dets:  # on the segmented boxes: closer to the training boxes
+            dets = self._reclassify(rgb, height, dets, det_boxes)
+        t1 = time.perf_counter()
         cloud = None  # the pose step only needs the points inside the boxes
         results = self.pose.estimate(
             dets, cloud, camera, table_z, self.detector.config.classes, depth=depth, masks=masks
@@ -201,9 +216,9 @@ class BlockPerception:
         t2 = time.perf_counter()
         self.last_timing = {
             "detect_s": t_det - t0,
-            "classify_s": t1 - t_det,
-            "segment_s": t_seg - t1,
-            "pose_s": t2 - t_seg,
+            "segment_s": t_seg - t_det,
+            "classify_s": t1 - t_seg,
+            "pose_s": t2 - t1,
             "detections": float(len(dets)),
         }
         out = [
@@ -218,17 +233,38 @@ class BlockPerception:
                 detector_cls=r.detector_cls,
             )
             for r in results
-            if r.ok
+            if r.ok and self._inside(r.center)
         ]
         out.sort(key=lambda e: -e.score)
         return out
 
-    def _reclassify(self, rgb: np.ndarray, height: np.ndarray, dets: list) -> list:
-        """Detections with class and face probabilities from the crop classifier (blended)."""
-        preds = self.classifier.predict(rgb, height, np.array([d.box for d in dets], dtype=float))
+    def _inside(self, center: np.ndarray) -> bool:
+        if self.workspace is None:
+            return True
+        (x0, x1), (y0, y1) = self.workspace
+        return bool(x0 <= center[0] <= x1 and y0 <= center[1] <= y1)
+
+    def _reclassify(self, rgb: np.ndarray, height: np.ndarray, dets: list, det_boxes: np.ndarray) -> list:
+        """Detections with class and face probabilities from the crop classifier (blended with the
+        detector's). Where the boxes were replaced by the segmented ones, the classifier looks at both
+        crops in one batch and their probabilities are averaged (geometric mean): the detector's box gave
+        the better class, the segmented box the better face; together they kept most of both
+        (docs/perception.md has the figures)."""
+        boxes = np.array([d.box for d in dets], dtype=float).reshape(-1, 4)
+        two = det_boxes.shape == boxes.shape and not np.array_equal(det_boxes, boxes)
+        preds = self.classifier.predict(rgb, height, np.vstack([boxes, det_boxes]) if two else boxes)
         a = self.blend
         out = []
-        for d, p in zip(dets, preds, strict=True):
+        n = len(dets)
+        for i, d in enumerate(dets):
+            p = preds[i]
+            if two:
+                q = preds[n + i]
+                p = dataclasses.replace(
+                    p,
+                    class_probs=_blend(p.class_probs, q.class_probs, 0.5),
+                    face_probs=_blend(p.face_probs, q.face_probs, 0.5),
+                )
             pc = _blend(p.class_probs, d.class_probs, a)
             pf = _blend(p.face_probs, d.face_probs, a)
             cls = self.classifier.config.classes[int(np.argmax(pc))]

@@ -245,3 +245,31 @@ def test_shipped_segmenter_on_fresh_frames() -> None:
     assert len(ious) >= 12
     assert np.mean(ious) >= IOU_FLOOR, ious
     assert np.mean(ious) > np.mean(depth_ious)  # better than the above-table mask it replaces
+
+
+def test_block_perception_options_are_checked(tmp_path: Path) -> None:
+    from megapick.catalog import CATALOG
+    from perception.blocks import BlockPerception
+
+    dims = {n: tuple(c.size) for n, c in CATALOG.items()}
+    with pytest.raises(PerceptionError, match="workspace"):
+        BlockPerception(dims, classifier=False, segmenter=False, workspace=((1.0, 0.0), (0.0, 0.8)))
+    with pytest.raises(PerceptionError, match="workspace"):
+        BlockPerception(dims, classifier=False, segmenter=False, workspace=(0.0, 1.0))
+    with pytest.raises(PerceptionError, match="segmenter weights not found"):
+        BlockPerception(dims, segmenter=tmp_path / "none.pt")
+    bp = BlockPerception(dims, classifier=False, segmenter=False, workspace=((0.0, 1.0), (0.0, 0.8)))
+    assert bp.segmenter is None
+    assert bp._inside(np.array([0.5, 0.4, 0.87])) and not bp._inside(np.array([0.01, -0.03, 0.87]))
+
+
+def test_mask_box_is_the_masks_bounding_box() -> None:
+    from perception.blocks import _mask_box
+
+    det = _Det((10.0, 10.0, 30.0, 30.0), "X1-Y2-Z2", 0.9, np.ones(2) / 2, np.ones(3) / 3)
+    m = np.zeros((40, 40), bool)
+    m[5:25, 8:20] = True
+    assert _mask_box(det, MaskPatch(100, 50, m), 12).box == (108.0, 55.0, 120.0, 75.0)
+    tiny = np.zeros((40, 40), bool)
+    tiny[3, 3] = True
+    assert _mask_box(det, MaskPatch(0, 0, tiny), 12).box == det.box  # too few pixels: the detector's box stays

@@ -132,6 +132,7 @@ def benchmark(
 ) -> dict[str, Any]:
     """Run the whole perception step on ``frames`` fresh frames of dataset ``seed`` (``classifier``,
     ``segmenter``: weights of the crop classifier / segmenter, None the shipped ones, False none)."""
+    from megapick import workcell
     from megapick.catalog import CATALOG
     from megapick.console import progress
     from megapick.dataset import iter_samples, label_edges
@@ -139,7 +140,15 @@ def benchmark(
     from perception.detector import MatchStats
 
     dims = {n: tuple(c.size) for n, c in CATALOG.items()}
-    bp = BlockPerception(dims, weights, classifier=classifier, blend=blend, segmenter=segmenter, mask_boxes=mask_boxes)
+    bp = BlockPerception(
+        dims,
+        weights,
+        classifier=classifier,
+        blend=blend,
+        segmenter=segmenter,
+        mask_boxes=mask_boxes,
+        workspace=workcell.table_area(),
+    )
     classes = bp.detector.config.classes
     shapes = {n: {s.name: s for s in v} for n, v in bp.pose.class_shapes.items()}
     stats = MatchStats(classes)
