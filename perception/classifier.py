@@ -35,6 +35,7 @@ from torch import nn
 
 from perception.detector import FACE_GROUPS, HEIGHT_CLIP, HEIGHT_SCALE  # the same input encoding
 from perception.errors import PerceptionError
+from perception.fusion import fused_copy
 from perception.schedule import warmup_cosine
 
 log = logging.getLogger(__name__)
@@ -203,7 +204,15 @@ class BlockClassifier:
 
     def __init__(self, model: CropNet) -> None:
         self.model = model.eval()
+        self._fast: nn.Module | None = None
         self.config = model.config
+
+    def inference_model(self) -> nn.Module:
+        """The network with its batch normalisations folded into the convolutions (built on first use
+        from ``model``; build a new wrapper after changing the weights)."""
+        if self._fast is None:
+            self._fast = fused_copy(self.model)
+        return self._fast
 
     @classmethod
     def load(cls, path: str | Path) -> BlockClassifier:
@@ -242,7 +251,7 @@ class BlockClassifier:
         x, s = crop_inputs(rgb, height, boxes, self.config)
         if len(x) == 0:
             return []
-        out = self.model(torch.from_numpy(x), torch.from_numpy(s))
+        out = self.inference_model()(torch.from_numpy(x), torch.from_numpy(s))
         C, G = len(self.config.classes), len(FACE_GROUPS)
         pc = torch.softmax(out[:, :C], dim=1).numpy().astype(float)
         pf = torch.softmax(out[:, C : C + G], dim=1).numpy().astype(float)

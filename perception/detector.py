@@ -33,6 +33,7 @@ import torch.nn.functional as F  # noqa: N812
 from torch import nn
 
 from perception.errors import PerceptionError
+from perception.fusion import fused_copy
 from perception.schedule import warmup_cosine
 
 log = logging.getLogger(__name__)
@@ -170,15 +171,20 @@ def prepare_input(rgb: np.ndarray, height: np.ndarray | None, config: DetectorCo
     s = config.input_scale
     size = (max(8, round(W * s)), max(8, round(H * s)))
     img = cv2.resize(rgb, size, interpolation=cv2.INTER_AREA) if s != 1.0 else rgb
-    chans = [((img.astype(np.float32) / 255.0) - 0.5) / 0.25]
+    out = np.empty((3 + int(config.use_depth), size[1], size[0]), np.float32)
+    # ((x / 255) - 0.5) / 0.25, written channel by channel into the output
+    for c in range(3):
+        np.multiply(img[..., c], np.float32(4.0 / 255.0), out=out[c], casting="unsafe")
+    out[:3] -= np.float32(2.0)
     if config.use_depth:
         if height is None or np.shape(height) != (H, W):
             raise PerceptionError(f"the detector needs a height map of shape ({H}, {W}), got {np.shape(height)}")
-        h = np.nan_to_num(np.clip(height, *HEIGHT_CLIP), nan=0.0).astype(np.float32) / HEIGHT_SCALE
-        if s != 1.0:
-            h = cv2.resize(h, size, interpolation=cv2.INTER_AREA)
-        chans.append(h[..., None])
-    return np.ascontiguousarray(np.concatenate(chans, axis=2).transpose(2, 0, 1))
+        h = np.asarray(height, dtype=np.float32)
+        h = np.clip(h, *HEIGHT_CLIP)  # a copy (NaN stays NaN)
+        h[np.isnan(h)] = 0.0
+        h *= np.float32(1.0 / HEIGHT_SCALE)
+        out[3] = cv2.resize(h, size, interpolation=cv2.INTER_AREA) if s != 1.0 else h
+    return out
 
 
 # --- decoding ---------------------------------------------------------------------------------
@@ -238,10 +244,18 @@ class Detector:
 
     def __init__(self, model: CenterNet, threads: int | None = None, threshold: float = 0.3) -> None:
         self.model = model.eval()
+        self._fast: nn.Module | None = None
         self.config = model.config
         self.threshold = threshold
         if threads is not None:
             torch.set_num_threads(int(threads))
+
+    def inference_model(self) -> nn.Module:
+        """The network with its batch normalisations folded into the convolutions (built on first use
+        from ``model``; build a new wrapper after changing the weights)."""
+        if self._fast is None:
+            self._fast = fused_copy(self.model)
+        return self._fast
 
     @classmethod
     def load(cls, path: str | Path, threads: int | None = None, threshold: float = 0.3) -> Detector:
@@ -293,7 +307,7 @@ class Detector:
         ph, pw = (-h) % 16, (-w) % 16
         if ph or pw:
             x = F.pad(x, (0, pw, 0, ph))
-        out = self.model(x.float())
+        out = self.inference_model()(x.float())
         return decode(out, self.config, self.threshold)[0]
 
 

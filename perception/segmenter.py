@@ -33,6 +33,7 @@ from torch import nn
 
 from perception.classifier import crop_geometry, crop_inputs, jitter_channels
 from perception.errors import PerceptionError
+from perception.fusion import fused_copy
 from perception.pose import MaskPatch
 from perception.schedule import warmup_cosine
 
@@ -171,7 +172,15 @@ class BlockSegmenter:
 
     def __init__(self, model: SegNet) -> None:
         self.model = model.eval()
+        self._fast: nn.Module | None = None
         self.config = model.config
+
+    def inference_model(self) -> nn.Module:
+        """The network with its batch normalisations folded into the convolutions (built on first use
+        from ``model``; build a new wrapper after changing the weights)."""
+        if self._fast is None:
+            self._fast = fused_copy(self.model)
+        return self._fast
 
     @classmethod
     def load(cls, path: str | Path) -> BlockSegmenter:
@@ -206,7 +215,7 @@ class BlockSegmenter:
         x, _ = crop_inputs(rgb, height, boxes, self.config)
         if len(x) == 0:
             return np.zeros((0, self.config.crop, self.config.crop), np.float32)
-        return self.model(torch.from_numpy(x)).numpy()
+        return self.inference_model()(torch.from_numpy(x)).numpy()
 
     def predict(self, rgb: np.ndarray, height: np.ndarray, boxes: np.ndarray) -> list[MaskPatch]:
         """Each box's block pixels in the image (see :func:`uncrop`).
