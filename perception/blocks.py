@@ -44,6 +44,7 @@ class BlockEstimate:
         center: (3,) ground point under the centre of the block's box, world (m) (equals
             ``position`` for upright blocks; independent of which way a lying block's studs point).
         detector_cls: the detector's class before the dimension check.
+        fit_iou: overlap (soft IoU, 0-1) of the fitted model's silhouette with the block's pixels.
     """
 
     cls: str
@@ -54,6 +55,7 @@ class BlockEstimate:
     box: tuple[float, float, float, float]
     center: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
     detector_cls: str = ""
+    fit_iou: float = float("nan")
 
 
 def load_record(weights: Path) -> dict:
@@ -96,7 +98,11 @@ class BlockPerception:
             classes in ``class_dims``, else derived from ``class_dims`` (upright, upside down, on a side).
         pose_config: settings of the pose estimation.
         threads: torch threads for the detector (default 2).
-        threshold: minimum detection score.
+        threshold: minimum detection score of a block reported on the detector's word alone.
+        weak_threshold: detections scoring from here up to ``threshold`` are reported only when the fitted
+            model's silhouette overlaps the block's pixels by at least ``weak_fit_iou`` (large blocks near
+            the camera often score 0.2-0.3); set it to ``threshold`` to turn this off.
+        weak_fit_iou: see ``weak_threshold``.
         classifier: crop-classifier weights (default: the shipped ``perception/weights/classifier.pt``);
             ``False`` runs without it (the detector's own class and face probabilities are used).
         blend: weight of the classifier in the combined class/face probabilities (geometric blend
@@ -123,6 +129,8 @@ class BlockPerception:
         pose_config: PoseConfig | None = None,
         threads: int | None = 2,
         threshold: float = 0.3,
+        weak_threshold: float = 0.2,
+        weak_fit_iou: float = 0.9,
         classifier: Path | bool | None = None,
         blend: float = 1.0,
         segmenter: Path | bool | None = None,
@@ -136,7 +144,11 @@ class BlockPerception:
         if not class_dims:
             raise PerceptionError("class_dims is empty")
         path = Path(weights) if weights is not None else DEFAULT_WEIGHTS
-        self.detector = Detector.load(path, threads=threads, threshold=threshold)
+        if not 0.0 < weak_threshold <= threshold <= 1.0:
+            raise PerceptionError(f"need 0 < weak_threshold <= threshold <= 1, got {weak_threshold} and {threshold}")
+        self.threshold = float(threshold)
+        self.weak_fit_iou = float(weak_fit_iou)
+        self.detector = Detector.load(path, threads=threads, threshold=weak_threshold)
         missing = [c for c in self.detector.config.classes if c not in class_dims]
         if missing:
             raise PerceptionError(f"class_dims lacks the detector's classes {missing} (weights {path})")
@@ -231,9 +243,10 @@ class BlockPerception:
                 box=r.box,
                 center=r.center,
                 detector_cls=r.detector_cls,
+                fit_iou=r.iou,
             )
             for r in results
-            if r.ok and self._inside(r.center)
+            if r.ok and self._inside(r.center) and (r.score >= self.threshold or r.iou >= self.weak_fit_iou)
         ]
         out.sort(key=lambda e: -e.score)
         return out

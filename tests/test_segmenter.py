@@ -257,6 +257,8 @@ def test_block_perception_options_are_checked(tmp_path: Path) -> None:
         BlockPerception(dims, classifier=False, segmenter=False, workspace=((1.0, 0.0), (0.0, 0.8)))
     with pytest.raises(PerceptionError, match="workspace"):
         BlockPerception(dims, classifier=False, segmenter=False, workspace=(0.0, 1.0))
+    with pytest.raises(PerceptionError, match="weak_threshold"):
+        BlockPerception(dims, classifier=False, segmenter=False, threshold=0.3, weak_threshold=0.4)
     with pytest.raises(PerceptionError, match="segmenter weights not found"):
         BlockPerception(dims, segmenter=tmp_path / "none.pt")
     bp = BlockPerception(dims, classifier=False, segmenter=False, workspace=((0.0, 1.0), (0.0, 0.8)))
