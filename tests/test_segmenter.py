@@ -276,3 +276,30 @@ def test_mask_box_is_the_masks_bounding_box() -> None:
     tiny = np.zeros((40, 40), bool)
     tiny[3, 3] = True
     assert _mask_box(det, MaskPatch(0, 0, tiny), 12).box == det.box  # too few pixels: the detector's box stays
+
+
+@pytest.mark.slow
+def test_train_segmenter_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The command trains on a generated folder and writes weights with their record; a folder without
+    instance masks is refused with one message naming the file."""
+    import json
+
+    from megapick.cli import main
+    from megapick.dataset import DatasetConfig, generate
+
+    data = tmp_path / "data"
+    generate(4, data, seed=5, config=DatasetConfig(min_blocks=2, max_blocks=4))
+    out = tmp_path / "w" / "seg.pt"
+    args = ["train-segmenter", "--data", str(data), "--val", "1", "--epochs", "1", "--width", "8", "--out", str(out)]
+    assert main(args) == 0
+    rec = json.loads(out.with_suffix(".json").read_text())
+    assert rec["data"]["train_frames"] == 3 and rec["data"]["val_frames"] == 1
+    assert rec["command"].startswith(f"megapick train-segmenter --data {data}") and "--width 8" in rec["command"]
+    assert 0.0 <= rec["validation"]["mask_iou"] <= 1.0
+    assert BlockSegmenter.load(out).config.width == 8
+    for f in data.glob("*_seg.png"):
+        f.unlink()
+    capsys.readouterr()
+    assert main(args) != 0
+    err = capsys.readouterr()
+    assert "no instance masks" in err.out + err.err and "000000.json" in err.out + err.err
