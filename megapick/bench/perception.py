@@ -9,7 +9,8 @@ per-class precision/recall and a confusion matrix (image), class accuracy of mat
 and any pose), position error (footprint centre on the table, horizontal), yaw error (modulo the
 footprint's symmetry: pi, or pi/2 for a square), resting-face accuracy (upright / upside down /
 on an x side / on a y end; the sign of a side is not distinguished), and the wall time of
-``perceive`` per frame (detection + pose for all blocks; rendering not counted).
+``perceive`` per frame (detection, segmentation, classification and pose for all blocks; rendering not
+counted), with its parts. Perception runs with the table top as its workspace, as in a scenario.
 """
 
 from __future__ import annotations
