@@ -28,6 +28,7 @@ WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 DEFAULT_WEIGHTS = WEIGHTS_DIR / "detector.pt"
 DEFAULT_CLASSIFIER = WEIGHTS_DIR / "classifier.pt"
 DEFAULT_SEGMENTER = WEIGHTS_DIR / "segmenter.pt"
+WEAK_QUICK_MARGIN = 0.05  # a weak detection's one-hypothesis fit may fall this far short of ``weak_fit_iou``
 
 
 @dataclass(frozen=True)
@@ -185,6 +186,7 @@ class BlockPerception:
             self.segmenter = BlockSegmenter.load(spath)
         self.class_dims = {k: tuple(float(v) for v in d) for k, d in class_dims.items()}
         self.pose = PoseEstimator(class_shapes, pose_config)
+        self._quick = PoseEstimator(class_shapes, dataclasses.replace(self.pose.config, max_hypotheses=1))
         self.last_timing: dict[str, float] = {}
 
     def perceive(self, rgb: np.ndarray, depth: np.ndarray, camera, table_z: float) -> list[BlockEstimate]:
@@ -222,9 +224,31 @@ class BlockPerception:
             dets = self._reclassify(rgb, height, dets, det_boxes)
         t1 = time.perf_counter()
         cloud = None  # the pose step only needs the points inside the boxes
+        names = self.detector.config.classes
+        strong = [i for i, d in enumerate(dets) if d.score >= self.threshold]
         results = self.pose.estimate(
-            dets, cloud, camera, table_z, self.detector.config.classes, depth=depth, masks=masks
+            [dets[i] for i in strong],
+            cloud,
+            camera,
+            table_z,
+            names,
+            depth=depth,
+            masks=None if masks is None else [masks[i] for i in strong],
         )
+        # a weak detection is first fitted with its best hypothesis only; the full fit is kept when both
+        # overlap the block's pixels well enough (most weak detections are not blocks)
+        confirmed = []
+        for i in (i for i, d in enumerate(dets) if d.score < self.threshold):
+            m = None if masks is None else [masks[i]]
+            quick = self._quick.estimate([dets[i]], cloud, camera, table_z, names, depth=depth, masks=m)
+            if quick and quick[0].ok and quick[0].iou >= self.weak_fit_iou - WEAK_QUICK_MARGIN:
+                confirmed += [
+                    r
+                    for r in self.pose.estimate([dets[i]], cloud, camera, table_z, names, depth=depth, masks=m)
+                    if r.ok and r.iou >= self.weak_fit_iou
+                ]
+        if confirmed:
+            results = self.pose.merge(results + confirmed)
         t2 = time.perf_counter()
         self.last_timing = {
             "detect_s": t_det - t0,
@@ -246,7 +270,7 @@ class BlockPerception:
                 fit_iou=r.iou,
             )
             for r in results
-            if r.ok and self._inside(r.center) and (r.score >= self.threshold or r.iou >= self.weak_fit_iou)
+            if r.ok and self._inside(r.center)
         ]
         out.sort(key=lambda e: -e.score)
         return out

@@ -242,6 +242,8 @@ class PoseConfig:
         prune_nats: among shapes of the same size, those whose prior (log-probability of class and face)
             is more than this below the best one's are not fitted (they would need a silhouette IoU
             better by ``prune_nats * iou_scale`` to win).
+        max_hypotheses: fit at most this many of those shapes, best ranked first (0: no limit); 1 gives
+            a quick check of a detection (is there a block that fits?) at the cost of one fit.
     """
 
     table_margin: float = 0.008
@@ -268,6 +270,7 @@ class PoseConfig:
     stud_confident: float = 0.8
     yaw_scan: int = 12
     prune_nats: float = 2.3
+    max_hypotheses: int = 0
 
 
 class PoseStatus(Enum):
@@ -856,6 +859,8 @@ class PoseEstimator:
             # the chosen one's; it is not fitted
             top_prior = max(a[0] for a in alike)
             alike = [a for a in alike if a[0] >= top_prior - cfg.prune_nats]
+            if cfg.max_hypotheses > 0:
+                alike = alike[: cfg.max_hypotheses]
             best = None
             for pr, c_name, q in alike:
                 if best is None:
@@ -1130,6 +1135,11 @@ class PoseEstimator:
         cos = (img[ok] @ want) / n[ok]
         charge[ok] = self.config.stud_nats * self.config.iou_scale * min(conf, 1.0) * (1.0 - cos) / 2
         return charge
+
+    def merge(self, results: list[PoseResult]) -> list[PoseResult]:
+        """Estimates of the same block (centres closer than ``merge_fraction`` of the smaller footprint
+        side) reduced to the highest-scoring one; failed results are kept at the end."""
+        return self._merge(results)
 
     def _merge(self, results: list[PoseResult]) -> list[PoseResult]:
         ok = sorted((r for r in results if r.ok), key=lambda r: -r.score)

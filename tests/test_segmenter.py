@@ -303,3 +303,21 @@ def test_train_segmenter_command(tmp_path: Path, capsys: pytest.CaptureFixture[s
     assert main(args) != 0
     err = capsys.readouterr()
     assert "no instance masks" in err.out + err.err and "000000.json" in err.out + err.err
+
+
+def test_one_hypothesis_check_and_merge() -> None:
+    """``max_hypotheses=1`` (the quick check of a weak detection) still finds a block that is there, and
+    ``merge`` reduces two estimates of one block to the higher-scoring one."""
+    import dataclasses
+
+    from perception.pose import PoseConfig
+
+    shapes = default_rest_shapes(DIMS, rests=("upright",))
+    cam, depth, mask, det = _scene(0.9, 0.55, 0.7, 0.005, np.random.default_rng(4))
+    quick = PoseEstimator(shapes, PoseConfig(max_hypotheses=1))
+    (r,) = quick.estimate([det], None, cam, TABLE_Z, NAMES, depth=depth, masks=[MaskPatch(0, 0, mask)])
+    assert r.ok and r.iou > 0.9 and np.linalg.norm(r.center[:2] - [0.9, 0.55]) < 0.003
+    weaker = dataclasses.replace(r, score=0.2)
+    other = dataclasses.replace(r, score=0.5, center=r.center + np.array([0.1, 0.0, 0.0]))
+    merged = quick.merge([weaker, r, other])
+    assert len(merged) == 2 and {m.score for m in merged} == {r.score, 0.5}
