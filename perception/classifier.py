@@ -35,7 +35,7 @@ from torch import nn
 
 from perception.detector import FACE_GROUPS, HEIGHT_CLIP, HEIGHT_SCALE  # the same input encoding
 from perception.errors import PerceptionError
-from perception.fusion import fused_copy
+from perception.network import TrainedNetwork, load_half_state
 from perception.schedule import warmup_cosine
 
 log = logging.getLogger(__name__)
@@ -195,7 +195,7 @@ class CropPrediction:
         return int(np.argmax(self.class_probs))
 
 
-class BlockClassifier:
+class BlockClassifier(TrainedNetwork):
     """A trained crop classifier.
 
     Args:
@@ -203,16 +203,7 @@ class BlockClassifier:
     """
 
     def __init__(self, model: CropNet) -> None:
-        self.model = model.eval()
-        self._fast: nn.Module | None = None
-        self.config = model.config
-
-    def inference_model(self) -> nn.Module:
-        """The network with its batch normalisations folded into the convolutions (built on first use
-        from ``model``; build a new wrapper after changing the weights)."""
-        if self._fast is None:
-            self._fast = fused_copy(self.model)
-        return self._fast
+        super().__init__(model)
 
     @classmethod
     def load(cls, path: str | Path) -> BlockClassifier:
@@ -230,7 +221,7 @@ class BlockClassifier:
             cfg["classes"] = tuple(cfg["classes"])
             config = ClassifierConfig(**cfg)
             model = CropNet(config)
-            model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in blob["state_dict"].items()})
+            load_half_state(model, blob["state_dict"])
         except PerceptionError:
             raise
         except Exception as exc:  # torch raises many kinds on a damaged file
@@ -241,7 +232,7 @@ class BlockClassifier:
 
     def save(self, path: str | Path) -> None:
         """Write the weights with their config (float16 storage)."""
-        sd = {k: (v.half() if v.is_floating_point() else v) for k, v in self.model.state_dict().items()}
+        sd = self.half_state_dict()
         cfg = asdict(self.config) | {"classes": list(self.config.classes)}
         torch.save({"config": cfg, "state_dict": sd}, Path(path))
 

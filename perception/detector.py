@@ -33,7 +33,7 @@ import torch.nn.functional as F  # noqa: N812
 from torch import nn
 
 from perception.errors import PerceptionError
-from perception.fusion import fused_copy
+from perception.network import TrainedNetwork
 from perception.schedule import warmup_cosine
 
 log = logging.getLogger(__name__)
@@ -233,7 +233,7 @@ def decode(
 
 
 # --- the detector -----------------------------------------------------------------------------
-class Detector:
+class Detector(TrainedNetwork):
     """A trained detector ready for inference.
 
     Args:
@@ -243,19 +243,10 @@ class Detector:
     """
 
     def __init__(self, model: CenterNet, threads: int | None = None, threshold: float = 0.3) -> None:
-        self.model = model.eval()
-        self._fast: nn.Module | None = None
-        self.config = model.config
+        super().__init__(model)
         self.threshold = threshold
         if threads is not None:
             torch.set_num_threads(int(threads))
-
-    def inference_model(self) -> nn.Module:
-        """The network with its batch normalisations folded into the convolutions (built on first use
-        from ``model``; build a new wrapper after changing the weights)."""
-        if self._fast is None:
-            self._fast = fused_copy(self.model)
-        return self._fast
 
     @classmethod
     def load(cls, path: str | Path, threads: int | None = None, threshold: float = 0.3) -> Detector:
@@ -288,7 +279,7 @@ class Detector:
 
     def save(self, path: str | Path, extra: dict[str, Any] | None = None) -> None:
         """Write the weights with their config (float16 storage to keep the file small)."""
-        sd = {k: (v.half() if v.is_floating_point() else v) for k, v in self.model.state_dict().items()}
+        sd = self.half_state_dict()
         blob = {"config": asdict(self.config), "state_dict": sd, "extra": extra or {}}
         blob["config"]["classes"] = list(self.config.classes)
         torch.save(blob, Path(path))

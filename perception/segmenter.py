@@ -33,7 +33,7 @@ from torch import nn
 
 from perception.classifier import crop_geometry, crop_inputs, jitter_channels
 from perception.errors import PerceptionError
-from perception.fusion import fused_copy
+from perception.network import TrainedNetwork, load_half_state
 from perception.pose import MaskPatch
 from perception.schedule import warmup_cosine
 
@@ -163,7 +163,7 @@ def uncrop(
 
 
 # --- inference --------------------------------------------------------------------------------
-class BlockSegmenter:
+class BlockSegmenter(TrainedNetwork):
     """A trained crop segmenter.
 
     Args:
@@ -171,16 +171,7 @@ class BlockSegmenter:
     """
 
     def __init__(self, model: SegNet) -> None:
-        self.model = model.eval()
-        self._fast: nn.Module | None = None
-        self.config = model.config
-
-    def inference_model(self) -> nn.Module:
-        """The network with its batch normalisations folded into the convolutions (built on first use
-        from ``model``; build a new wrapper after changing the weights)."""
-        if self._fast is None:
-            self._fast = fused_copy(self.model)
-        return self._fast
+        super().__init__(model)
 
     @classmethod
     def load(cls, path: str | Path) -> BlockSegmenter:
@@ -197,7 +188,7 @@ class BlockSegmenter:
             if blob.get("kind") != "segmenter":
                 raise ValueError(f"kind {blob.get('kind')!r}, expected 'segmenter'")
             model = SegNet(SegmenterConfig(**dict(blob["config"])))
-            model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in blob["state_dict"].items()})
+            load_half_state(model, blob["state_dict"])
         except Exception as exc:  # torch raises many kinds on a damaged file
             raise PerceptionError(
                 f"segmenter weights {path} are corrupt or not megapick segmenter weights: {exc}"
@@ -206,7 +197,7 @@ class BlockSegmenter:
 
     def save(self, path: str | Path) -> None:
         """Write the weights with their config (float16 storage)."""
-        sd = {k: (v.half() if v.is_floating_point() else v) for k, v in self.model.state_dict().items()}
+        sd = self.half_state_dict()
         torch.save({"kind": "segmenter", "config": asdict(self.config), "state_dict": sd}, Path(path))
 
     @torch.inference_mode()

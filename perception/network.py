@@ -1,0 +1,42 @@
+"""What the wrappers of the project's trained networks (detector, crop classifier, crop segmenter)
+share: the model in eval mode, its batch-norm-folded copy for inference (:mod:`perception.fusion`), and
+float16 storage of the weights."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import torch
+from torch import nn
+
+from perception.fusion import fused_copy
+
+
+class TrainedNetwork:
+    """Base of the network wrappers.
+
+    Args:
+        model: the network (put in eval mode); its ``config`` becomes ``self.config``.
+    """
+
+    def __init__(self, model: nn.Module) -> None:
+        self.model = model.eval()
+        self.config = model.config
+        self._fast: nn.Module | None = None
+
+    def inference_model(self) -> nn.Module:
+        """The network with its batch normalisations folded into the convolutions (built on first use
+        from ``model``; build a new wrapper after changing the weights)."""
+        if self._fast is None:
+            self._fast = fused_copy(self.model)
+        return self._fast
+
+    def half_state_dict(self) -> dict[str, torch.Tensor]:
+        """The weights with floating-point tensors in float16 (a file half the size)."""
+        return {k: (v.half() if v.is_floating_point() else v) for k, v in self.model.state_dict().items()}
+
+
+def load_half_state(model: nn.Module, state: Mapping[str, torch.Tensor]) -> nn.Module:
+    """Load weights stored by :meth:`TrainedNetwork.half_state_dict` into ``model`` (as float32)."""
+    model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in state.items()})
+    return model
