@@ -216,11 +216,11 @@ class BlockPerception:
         masks = None
         det_boxes = np.array([d.box for d in dets], dtype=float).reshape(-1, 4)
         if self.segmenter is not None and dets:
-            masks = self.segmenter.predict(rgb, height, np.array([d.box for d in dets], dtype=float))
+            masks = self.segmenter.predict(rgb, height, det_boxes)
             if self.mask_boxes:
                 dets = [_mask_box(d, m, self.pose.config.min_pixels) for d, m in zip(dets, masks, strict=True)]
         t_seg = time.perf_counter()
-        if self.classifier is not None and dets:  # on the segmented boxes: closer to the training boxes
+        if self.classifier is not None and dets:  # on the segmented boxes and the detector's (see _reclassify)
             dets = self._reclassify(rgb, height, dets, det_boxes)
         t1 = time.perf_counter()
         cloud = None  # the pose step only needs the points inside the boxes
