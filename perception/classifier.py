@@ -35,7 +35,7 @@ from torch import nn
 
 from perception.detector import FACE_GROUPS, HEIGHT_CLIP, HEIGHT_SCALE  # the same input encoding
 from perception.errors import PerceptionError
-from perception.network import TrainedNetwork, load_half_state
+from perception.network import TrainedNetwork, load_half_state, read_network
 from perception.schedule import warmup_cosine
 
 log = logging.getLogger(__name__)
@@ -202,9 +202,6 @@ class BlockClassifier(TrainedNetwork):
         model: the network (put in eval mode).
     """
 
-    def __init__(self, model: CropNet) -> None:
-        super().__init__(model)
-
     @classmethod
     def load(cls, path: str | Path) -> BlockClassifier:
         """Load weights saved by :meth:`save`.
@@ -212,23 +209,13 @@ class BlockClassifier(TrainedNetwork):
         Raises:
             PerceptionError: the file is missing, unreadable, or not classifier weights (names the path).
         """
-        path = Path(path)
-        if not path.is_file():
-            raise PerceptionError(f"classifier weights not found: {path}")
-        try:
-            blob = torch.load(path, map_location="cpu", weights_only=True)
+
+        def build(blob: dict[str, Any]) -> CropNet:
             cfg = dict(blob["config"])
             cfg["classes"] = tuple(cfg["classes"])
-            config = ClassifierConfig(**cfg)
-            model = CropNet(config)
-            load_half_state(model, blob["state_dict"])
-        except PerceptionError:
-            raise
-        except Exception as exc:  # torch raises many kinds on a damaged file
-            raise PerceptionError(
-                f"classifier weights {path} are corrupt or not megapick classifier weights: {exc}"
-            ) from exc
-        return cls(model)
+            return load_half_state(CropNet(ClassifierConfig(**cfg)), blob["state_dict"])
+
+        return cls(read_network(path, "classifier", build))
 
     def save(self, path: str | Path) -> None:
         """Write the weights with their config (float16 storage)."""

@@ -33,7 +33,7 @@ import torch.nn.functional as F  # noqa: N812
 from torch import nn
 
 from perception.errors import PerceptionError
-from perception.network import TrainedNetwork
+from perception.network import TrainedNetwork, load_half_state, read_network
 from perception.schedule import warmup_cosine
 
 log = logging.getLogger(__name__)
@@ -255,11 +255,8 @@ class Detector(TrainedNetwork):
         Raises:
             PerceptionError: the file is missing, unreadable, or not detector weights (names the path).
         """
-        path = Path(path)
-        if not path.is_file():
-            raise PerceptionError(f"detector weights not found: {path}")
-        try:
-            blob = torch.load(path, map_location="cpu", weights_only=True)
+
+        def build(blob: dict[str, Any]) -> CenterNet:
             cfg = blob["config"]
             config = DetectorConfig(
                 classes=tuple(cfg["classes"]),
@@ -267,14 +264,9 @@ class Detector(TrainedNetwork):
                 input_scale=float(cfg["input_scale"]),
                 width=int(cfg["width"]),
             )
-            model = CenterNet(config)
-            model.load_state_dict(blob["state_dict"])
-        except PerceptionError:
-            raise
-        except Exception as exc:  # torch raises many kinds on a damaged file
-            raise PerceptionError(
-                f"detector weights {path} are corrupt or not megapick detector weights: {exc}"
-            ) from exc
+            return load_half_state(CenterNet(config), blob["state_dict"])
+
+        model = read_network(path, "detector", build)
         return cls(model, threads=threads, threshold=threshold)
 
     def save(self, path: str | Path, extra: dict[str, Any] | None = None) -> None:

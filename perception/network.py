@@ -4,11 +4,14 @@ float16 storage of the weights."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
 
 import torch
 from torch import nn
 
+from perception.errors import PerceptionError
 from perception.fusion import fused_copy
 
 
@@ -40,3 +43,21 @@ def load_half_state(model: nn.Module, state: Mapping[str, torch.Tensor]) -> nn.M
     """Load weights stored by :meth:`TrainedNetwork.half_state_dict` into ``model`` (as float32)."""
     model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in state.items()})
     return model
+
+
+def read_network(path: str | Path, what: str, build: Callable[[dict[str, Any]], nn.Module]) -> nn.Module:
+    """The network saved in ``path``: ``build`` makes it from the file's contents (config and weights).
+
+    Raises:
+        PerceptionError: the file is missing, unreadable or not ``what`` weights (names the path); a
+            ``PerceptionError`` from ``build`` (e.g. a config out of range) passes unchanged.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise PerceptionError(f"{what} weights not found: {path}")
+    try:
+        return build(torch.load(path, map_location="cpu", weights_only=True))
+    except PerceptionError:
+        raise
+    except Exception as exc:  # torch raises many kinds on a damaged file
+        raise PerceptionError(f"{what} weights {path} are corrupt or not megapick {what} weights: {exc}") from exc

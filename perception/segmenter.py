@@ -33,7 +33,7 @@ from torch import nn
 
 from perception.classifier import crop_geometry, crop_inputs, jitter_channels
 from perception.errors import PerceptionError
-from perception.network import TrainedNetwork, load_half_state
+from perception.network import TrainedNetwork, load_half_state, read_network
 from perception.pose import MaskPatch
 from perception.schedule import warmup_cosine
 
@@ -170,9 +170,6 @@ class BlockSegmenter(TrainedNetwork):
         model: the network (put in eval mode).
     """
 
-    def __init__(self, model: SegNet) -> None:
-        super().__init__(model)
-
     @classmethod
     def load(cls, path: str | Path) -> BlockSegmenter:
         """Load weights saved by :meth:`save`.
@@ -180,20 +177,13 @@ class BlockSegmenter(TrainedNetwork):
         Raises:
             PerceptionError: the file is missing, unreadable, or not segmenter weights (names the path).
         """
-        path = Path(path)
-        if not path.is_file():
-            raise PerceptionError(f"segmenter weights not found: {path}")
-        try:
-            blob = torch.load(path, map_location="cpu", weights_only=True)
+
+        def build(blob: dict[str, Any]) -> SegNet:
             if blob.get("kind") != "segmenter":
                 raise ValueError(f"kind {blob.get('kind')!r}, expected 'segmenter'")
-            model = SegNet(SegmenterConfig(**dict(blob["config"])))
-            load_half_state(model, blob["state_dict"])
-        except Exception as exc:  # torch raises many kinds on a damaged file
-            raise PerceptionError(
-                f"segmenter weights {path} are corrupt or not megapick segmenter weights: {exc}"
-            ) from exc
-        return cls(model)
+            return load_half_state(SegNet(SegmenterConfig(**dict(blob["config"]))), blob["state_dict"])
+
+        return cls(read_network(path, "segmenter", build))
 
     def save(self, path: str | Path) -> None:
         """Write the weights with their config (float16 storage)."""
