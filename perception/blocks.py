@@ -21,6 +21,7 @@ import numpy as np
 
 from perception.errors import PerceptionError
 from perception.pose import PoseConfig, PoseEstimator, RestShape, default_rest_shapes
+from perception.worker import SplitRunner
 
 log = logging.getLogger(__name__)
 
@@ -28,7 +29,6 @@ WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 DEFAULT_WEIGHTS = WEIGHTS_DIR / "detector.pt"
 DEFAULT_CLASSIFIER = WEIGHTS_DIR / "classifier.pt"
 DEFAULT_SEGMENTER = WEIGHTS_DIR / "segmenter.pt"
-WEAK_QUICK_MARGIN = 0.05  # a weak detection's one-hypothesis fit may fall this far short of ``weak_fit_iou``
 
 
 @dataclass(frozen=True)
@@ -115,6 +115,9 @@ class BlockPerception:
         workspace: ``((x_min, x_max), (y_min, y_max))`` (m, world): blocks whose footprint centre falls
             outside are dropped (the robot's links and the wall seen at the image's edge are not blocks);
             None keeps all.
+        two_cores: fit the detections' poses in the calling process and one worker process side by side
+            (:mod:`perception.worker`; a frame that arrives before the worker is ready is not shared);
+            False fits them all in the calling process. The results are the same.
 
     Raises:
         PerceptionError: missing/corrupt weights (names the path), ``class_dims`` that do not cover
@@ -137,6 +140,7 @@ class BlockPerception:
         segmenter: Path | bool | None = None,
         mask_boxes: bool = True,
         workspace: tuple[tuple[float, float], tuple[float, float]] | None = None,
+        two_cores: bool = True,
     ) -> None:
         from perception.classifier import BlockClassifier
         from perception.detector import Detector
@@ -186,8 +190,13 @@ class BlockPerception:
             self.segmenter = BlockSegmenter.load(spath)
         self.class_dims = {k: tuple(float(v) for v in d) for k, d in class_dims.items()}
         self.pose = PoseEstimator(class_shapes, pose_config)
-        self._quick = PoseEstimator(class_shapes, dataclasses.replace(self.pose.config, max_hypotheses=1))
+        self.fits = SplitRunner(self.pose.fit, enabled=two_cores)
+        self.fits.start()  # in the background: it is ready long before the first frame, as a rule
         self.last_timing: dict[str, float] = {}
+
+    def close(self) -> None:
+        """Stop the pose worker process (perception goes on in the calling process)."""
+        self.fits.close()
 
     def perceive(self, rgb: np.ndarray, depth: np.ndarray, camera, table_z: float) -> list[BlockEstimate]:
         """The blocks in one RGB-D frame.
@@ -223,30 +232,28 @@ class BlockPerception:
         if self.classifier is not None and dets:  # on the segmented boxes and the detector's (see _reclassify)
             dets = self._reclassify(rgb, height, dets, det_boxes)
         t1 = time.perf_counter()
-        cloud = None  # the pose step only needs the points inside the boxes
         names = self.detector.config.classes
         strong = [i for i, d in enumerate(dets) if d.score >= self.threshold]
-        results = self.pose.estimate(
+        tasks = self.pose.tasks(
             [dets[i] for i in strong],
-            cloud,
+            None,  # the pose step back-projects only the boxes' pixels
             camera,
             table_z,
             names,
             depth=depth,
             masks=None if masks is None else [masks[i] for i in strong],
         )
-        # a weak detection is first fitted with its best hypothesis only; the full fit is kept when both
-        # overlap the block's pixels well enough (most weak detections are not blocks)
-        confirmed = []
+        # a weak detection is fitted alone and kept when its fit confirms it (most weak detections are
+        # not blocks): first with its best hypothesis only, in full when that comes close enough
         for i in (i for i, d in enumerate(dets) if d.score < self.threshold):
             m = None if masks is None else [masks[i]]
-            quick = self._quick.estimate([dets[i]], cloud, camera, table_z, names, depth=depth, masks=m)
-            if quick and quick[0].ok and quick[0].iou >= self.weak_fit_iou - WEAK_QUICK_MARGIN:
-                confirmed += [
-                    r
-                    for r in self.pose.estimate([dets[i]], cloud, camera, table_z, names, depth=depth, masks=m)
-                    if r.ok and r.iou >= self.weak_fit_iou
-                ]
+            (task,) = self.pose.tasks(
+                [dets[i]], None, camera, table_z, names, depth=depth, masks=m, confirm_iou=self.weak_fit_iou
+            )
+            tasks.append(task)
+        fitted = self.fits.map(tasks)
+        results = self.pose.merge(fitted[: len(strong)])
+        confirmed = [r for r in fitted[len(strong) :] if r.ok]
         if confirmed:
             results = self.pose.merge(results + confirmed)
         t2 = time.perf_counter()
@@ -255,6 +262,8 @@ class BlockPerception:
             "segment_s": t_seg - t_det,
             "classify_s": t1 - t_seg,
             "pose_s": t2 - t1,
+            "pose_worker_cpu_s": self.fits.last_stats["worker_cpu_s"],
+            "pose_worker_fits": self.fits.last_stats["worker_jobs"],
             "detections": float(len(dets)),
         }
         out = [

@@ -34,6 +34,7 @@ from torch import nn
 
 from perception.errors import PerceptionError
 from perception.network import TrainedNetwork, load_half_state, read_network
+from perception.pose import Detection
 from perception.schedule import warmup_cosine
 
 log = logging.getLogger(__name__)
@@ -63,29 +64,6 @@ class DetectorConfig:
     @property
     def in_channels(self) -> int:
         return 4 if self.use_depth else 3
-
-
-@dataclass(frozen=True)
-class Detection:
-    """One detected block.
-
-    Attributes:
-        box: (u0, v0, u1, v1) pixels of the input image.
-        cls: most likely class.
-        score: heatmap peak value in [0, 1].
-        class_probs: (C,) class probabilities at the peak (normalised heatmap values), in
-            ``DetectorConfig.classes`` order.
-        face_probs: (3,) probabilities of ``FACE_GROUPS``.
-        up_dir: (2,) image direction of a lying block's studs, or None (the detector does not
-            predict it; the crop classifier of ``perception.classifier`` fills it in).
-    """
-
-    box: tuple[float, float, float, float]
-    cls: str
-    score: float
-    class_probs: np.ndarray
-    face_probs: np.ndarray
-    up_dir: np.ndarray | None = None
 
 
 def _cbr(cin: int, cout: int, stride: int = 1) -> nn.Sequential:

@@ -34,6 +34,7 @@ for an asymmetric model or a block lying on a side, whose origin is off the foot
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import logging
 import math
@@ -188,7 +189,7 @@ class MaskPatch:
 
 
 class DetectionLike(Protocol):
-    """What pose estimation reads from a detection (``perception.detector.Detection`` is one)."""
+    """What pose estimation reads from a detection (a :class:`Detection` is one)."""
 
     box: tuple[float, float, float, float]
     cls: str
@@ -276,6 +277,85 @@ class PoseConfig:
 class PoseStatus(Enum):
     OK = "ok"
     TOO_FEW_POINTS = "too_few_points"
+    NOT_CONFIRMED = "not_confirmed"  # a weak detection whose fit did not confirm it (see PoseTask)
+
+
+CONFIRM_QUICK_MARGIN = 0.05  # a weak detection's one-hypothesis fit may fall this far short of confirm_iou
+
+
+@dataclass(frozen=True)
+class Detection:
+    """One detected block (what :mod:`perception.detector` returns and pose estimation reads; plain
+    values, so that a :class:`PoseTask` holding one can be fitted in a process without torch).
+
+    Attributes:
+        box: (u0, v0, u1, v1) pixels of the input image.
+        cls: most likely class.
+        score: detection score in [0, 1] (the detector's heatmap peak value).
+        class_probs: (C,) class probabilities, in the detector's class order.
+        face_probs: (3,) probabilities of ``FACE_GROUPS``.
+        up_dir: (2,) image direction of a lying block's studs, or None (the detector does not
+            predict it; the crop classifier of ``perception.classifier`` fills it in).
+    """
+
+    box: tuple[float, float, float, float]
+    cls: str
+    score: float
+    class_probs: np.ndarray
+    face_probs: np.ndarray
+    up_dir: np.ndarray | None = None
+
+    @classmethod
+    def of(cls, det: DetectionLike) -> Detection:
+        """A :class:`Detection` with the fields of any detection-like object."""
+        if isinstance(det, Detection):
+            return det
+        up = getattr(det, "up_dir", None)
+        return cls(
+            box=tuple(float(b) for b in det.box),
+            cls=str(det.cls),
+            score=float(det.score),
+            class_probs=np.asarray(det.class_probs, dtype=float),
+            face_probs=np.asarray(det.face_probs, dtype=float),
+            up_dir=None if up is None else np.asarray(up, dtype=float),
+        )
+
+
+@dataclass(frozen=True)
+class PoseTask:
+    """One detection's fit, made by :meth:`PoseEstimator.tasks` and run by :meth:`PoseEstimator.fit`.
+
+    It holds only numpy arrays and plain values (it may be fitted in another process, see
+    :mod:`perception.worker`).
+
+    Attributes:
+        index: the detection's position in the list given to :meth:`PoseEstimator.tasks`.
+        det: the detection.
+        window: its padded box (u0, v0, u1, v1) in pixels; None when the box is outside the image.
+        owned: (v1 - v0, u1 - u0) bool: the window's pixels the detection owns (nearest box centre).
+        points: (v1 - v0, u1 - u0, 3) world points of the window, or None when ``depth`` is given.
+        depth: (v1 - v0, u1 - u0) z-depth of the window (m), back-projected by the fit.
+        mask: a segmenter's mask on the window, or None (the pixels come from the depth).
+        camera: the ``perception.camera.CameraModel`` of the image.
+        table_z: height of the table plane (m).
+        names: the order of the detection's ``class_probs``.
+        confirm_iou: None for a detection to fit; a number for a weak one, which is kept (status
+            ``OK``) only when its fit reaches this silhouette IoU. It is first fitted with its best
+            hypothesis only (quick), and fitted in full when that comes within
+            :data:`CONFIRM_QUICK_MARGIN` of ``confirm_iou``; otherwise the status is ``NOT_CONFIRMED``.
+    """
+
+    index: int
+    det: Detection
+    window: tuple[int, int, int, int] | None
+    owned: np.ndarray | None
+    points: np.ndarray | None
+    depth: np.ndarray | None
+    mask: np.ndarray | None
+    camera: object
+    table_z: float
+    names: tuple[str, ...]
+    confirm_iou: float | None = None
 
 
 @dataclass(frozen=True)
@@ -632,6 +712,7 @@ class PoseEstimator:
                 raise PerceptionError(f"class {name!r} has no resting shapes")
         self.class_shapes = {k: tuple(v) for k, v in class_shapes.items()}
         self.config = config or PoseConfig()
+        self._quick_estimator: PoseEstimator | None = None
         self.max_top = max(s.height for v in self.class_shapes.values() for s in v)
         # per class: (shape, long and short footprint side, index of its face group in FACE_GROUPS)
         self._shape_info = {
@@ -667,6 +748,24 @@ class PoseEstimator:
         Returns:
             One :class:`PoseResult` per block after merging duplicates (failures included, status set).
         """
+        tasks = self.tasks(detections, cloud, camera, table_z, class_names, depth=depth, masks=masks)
+        return self._merge([self.fit(t) for t in tasks])
+
+    def tasks(
+        self,
+        detections: Sequence[DetectionLike],
+        cloud: np.ndarray | None,
+        camera,
+        table_z: float,
+        class_names: Sequence[str] | None = None,
+        *,
+        depth: np.ndarray | None = None,
+        masks: Sequence[MaskPatch | None] | None = None,
+        confirm_iou: float | None = None,
+    ) -> list[PoseTask]:
+        """The fits of :meth:`estimate` (same arguments), one :class:`PoseTask` per detection, to be run
+        by :meth:`fit` (in any order, in any process) and merged by :meth:`merge`. ``confirm_iou``:
+        the detections are weak ones to confirm (see :class:`PoseTask`)."""
         if cloud is not None:
             cloud = np.asarray(cloud, dtype=float)
             if cloud.ndim != 3 or cloud.shape[2] != 3:
@@ -681,36 +780,62 @@ class PoseEstimator:
             raise PerceptionError("estimate needs a cloud (H, W, 3) or a depth image (H, W)")
         if not math.isfinite(table_z):
             raise PerceptionError(f"table_z must be finite, got {table_z}")
-        names = list(class_names) if class_names is not None else list(self.class_shapes)
+        if confirm_iou is not None and not 0.0 <= confirm_iou <= 1.0:
+            raise PerceptionError(f"confirm_iou must be in [0, 1], got {confirm_iou}")
+        names = tuple(class_names) if class_names is not None else tuple(self.class_shapes)
         if masks is not None and len(masks) != len(detections):
             raise PerceptionError(f"{len(masks)} masks for {len(detections)} detections")
         regions = self._regions(detections, H, W)
-        results = []
+        out = []
         for i, det in enumerate(detections):
             u0, v0, u1, v1 = self._padded(det.box, H, W)
+            fd = Detection.of(det)
             if u0 >= u1 or v0 >= v1:
-                results.append(
-                    PoseResult(
-                        PoseStatus.TOO_FEW_POINTS,
-                        det.cls,
-                        det.cls,
-                        float(det.score),
-                        box=tuple(det.box),
-                        reason="box outside the image",
-                    )
-                )
+                out.append(PoseTask(i, fd, None, None, None, None, None, camera, float(table_z), names, confirm_iou))
                 continue
-            if cloud is not None:
-                roi = cloud[v0:v1, u0:u1]
-            else:
-                uu, vv = np.meshgrid(np.arange(u0, u1, dtype=float), np.arange(v0, v1, dtype=float))
-                uv = np.stack([uu.ravel(), vv.ravel()], axis=1)
-                z = depth[v0:v1, u0:u1].astype(float).ravel()
-                roi = camera.backproject(uv, z).reshape(v1 - v0, u1 - u0, 3)
+            points = cloud[v0:v1, u0:u1] if cloud is not None else None
+            dwin = np.array(depth[v0:v1, u0:u1]) if cloud is None else None  # a copy, not a view of the frame
             given = None if masks is None or masks[i] is None else masks[i].window(u0, v0, u1, v1)
             mine = self._owned(i, regions)
-            results.append(self._one(i, det, mine, (u0, v0, u1, v1), roi, camera, table_z, names, given))
-        return self._merge(results)
+            out.append(
+                PoseTask(i, fd, (u0, v0, u1, v1), mine, points, dwin, given, camera, float(table_z), names, confirm_iou)
+            )
+        return out
+
+    def fit(self, task: PoseTask) -> PoseResult:
+        """The pose of one prepared detection (see :meth:`tasks`)."""
+        det = task.det
+        if task.window is None:
+            return PoseResult(
+                PoseStatus.TOO_FEW_POINTS, det.cls, det.cls, det.score, box=det.box, reason="box outside the image"
+            )
+        u0, v0, u1, v1 = task.window
+        if task.points is not None:
+            roi = np.asarray(task.points, dtype=float)
+        else:
+            uu, vv = np.meshgrid(np.arange(u0, u1, dtype=float), np.arange(v0, v1, dtype=float))
+            uv = np.stack([uu.ravel(), vv.ravel()], axis=1)
+            roi = task.camera.backproject(uv, task.depth.astype(float).ravel()).reshape(v1 - v0, u1 - u0, 3)
+        args = (task.index, det, task.owned, task.window, roi, task.camera, task.table_z, task.names, task.mask)
+        if task.confirm_iou is None:
+            return self._one(*args)
+        quick = self._quick()._one(*args)
+        if quick.ok and quick.iou >= task.confirm_iou - CONFIRM_QUICK_MARGIN:
+            full = quick if self.config.max_hypotheses == 1 else self._one(*args)
+            if full.ok and full.iou >= task.confirm_iou:
+                return full
+            quick = full
+        return dataclasses.replace(
+            quick,
+            status=PoseStatus.NOT_CONFIRMED,
+            reason=f"weak detection: silhouette IoU {quick.iou:.3f} < {task.confirm_iou:.3f}",
+        )
+
+    def _quick(self) -> PoseEstimator:
+        """This estimator with one hypothesis per detection (the check of a weak detection)."""
+        if self._quick_estimator is None:
+            self._quick_estimator = PoseEstimator(self.class_shapes, dataclasses.replace(self.config, max_hypotheses=1))
+        return self._quick_estimator
 
     # --- steps --------------------------------------------------------------------------------
     def _pad(self, box: Sequence[float]) -> float:

@@ -47,6 +47,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--detector-boxes", action="store_true", help="keep the detector's boxes (default: from the segmented pixels)"
     )
+    parser.add_argument(
+        "--one-core", action="store_true", help="fit the poses in this process only (default: with a worker process)"
+    )
     parser.add_argument("--out", type=Path, default=Path("runs/bench-perception"), help="folder of the confusion image")
 
 
@@ -130,6 +133,7 @@ def benchmark(
     blend: float = 1.0,
     segmenter: Path | bool | None = None,
     mask_boxes: bool = True,
+    two_cores: bool = True,
 ) -> dict[str, Any]:
     """Run the whole perception step on ``frames`` fresh frames of dataset ``seed`` (``classifier``,
     ``segmenter``: weights of the crop classifier / segmenter, None the shipped ones, False none)."""
@@ -149,11 +153,12 @@ def benchmark(
         segmenter=segmenter,
         mask_boxes=mask_boxes,
         workspace=workcell.table_area(),
+        two_cores=two_cores,
     )
     classes = bp.detector.config.classes
     shapes = {n: {s.name: s for s in v} for n, v in bp.pose.class_shapes.items()}
     stats = MatchStats(classes)
-    seg_s, pose_s = [], []
+    seg_s, pose_s, worker_fits = [], [], []
     lat, cpu, det_s, cls_s, pos_err, yaw_err, face_ok = [], [], [], [], [], [], []
     up_ok = up_n = any_ok = any_n = 0
     with progress() as bar:
@@ -170,7 +175,9 @@ def benchmark(
             t0, c0 = time.perf_counter(), time.process_time()
             est = bp.perceive(s.rgb, s.depth, s.camera, s.table_z)
             lat.append(time.perf_counter() - t0)
-            cpu.append(time.process_time() - c0)
+            # the worker process's CPU time on this frame's fits counts too
+            cpu.append(time.process_time() - c0 + bp.last_timing.get("pose_worker_cpu_s", 0.0))
+            worker_fits.append(bp.last_timing.get("pose_worker_fits", 0.0) / max(bp.last_timing["detections"], 1.0))
             det_s.append(bp.last_timing.get("detect_s", 0.0))
             cls_s.append(bp.last_timing.get("classify_s", 0.0))
             seg_s.append(bp.last_timing.get("segment_s", 0.0))
@@ -224,6 +231,8 @@ def benchmark(
         "classifier": bp.classifier is not None,
         "segmenter": bp.segmenter is not None,
         "mask_boxes": bool(mask_boxes),
+        "two_cores": bool(two_cores),
+        "worker_fit_fraction": round(float(np.mean(worker_fits)), 3),
         "cpu_median_ms": round(1000 * float(np.median(cpu)), 2),
         "load_average": round(_load(), 2),
         "position_error_max_m": round(float(np.max(pos_err)), 5) if pos_err else None,
@@ -290,6 +299,7 @@ def run(args: argparse.Namespace) -> int:
         blend=args.blend,
         segmenter=segmenter,
         mask_boxes=not args.detector_boxes,
+        two_cores=not args.one_core,
     )
     print_table(
         f"perception: {args.frames} frames, seed {args.seed}, {r['instances']} instances",
@@ -312,6 +322,7 @@ def run(args: argparse.Namespace) -> int:
             ("  of which crop classifier, median (ms)", r["classifier_latency_median_ms"], ""),
             ("  of which crop segmenter, median (ms)", r["segmenter_latency_median_ms"], ""),
             ("  of which pose fit, median (ms)", r["pose_latency_median_ms"], ""),
+            ("  pose fits done by the worker process", r["worker_fit_fraction"], ""),
             ("CPU time per frame, median (ms)", r["cpu_median_ms"], ""),
             ("machine load average (1 min)", r["load_average"], ""),
         ],
