@@ -1,4 +1,4 @@
-"""What the crop-network training commands (``train-classifier``, ``train-segmenter``) share: which
+"""What the training commands (``train-detector``, ``train-classifier``, ``train-segmenter``) share: which
 frames train and which validate, and the provenance written beside the weights (data seeds, the
 command line that reproduces the run, the record of the weights a run continued from)."""
 

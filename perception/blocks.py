@@ -142,7 +142,7 @@ class BlockPerception:
         workspace: tuple[tuple[float, float], tuple[float, float]] | None = None,
         two_cores: bool = True,
     ) -> None:
-        from perception.classifier import BlockClassifier
+        from perception.classifier import CROP_FIELDS, BlockClassifier
         from perception.detector import Detector
         from perception.segmenter import BlockSegmenter
 
@@ -188,6 +188,12 @@ class BlockPerception:
         if segmenter is not False:
             spath = DEFAULT_SEGMENTER if segmenter in (None, True) else Path(segmenter)
             self.segmenter = BlockSegmenter.load(spath)
+        # the two crop networks read the same crops of a box when their input settings agree
+        self._same_crops = (
+            self.classifier is not None
+            and self.segmenter is not None
+            and all(getattr(self.classifier.config, f) == getattr(self.segmenter.config, f) for f in CROP_FIELDS)
+        )
         self.class_dims = {k: tuple(float(v) for v in d) for k, d in class_dims.items()}
         self.pose = PoseEstimator(class_shapes, pose_config)
         self.fits = SplitRunner(self.pose.fit, enabled=two_cores)
@@ -210,6 +216,7 @@ class BlockPerception:
         Returns:
             Block estimates, highest score first (detections without enough depth points dropped).
         """
+        from perception.classifier import crop_inputs
         from perception.detector import height_map
 
         rgb = np.asarray(rgb)
@@ -224,13 +231,16 @@ class BlockPerception:
         t_det = time.perf_counter()
         masks = None
         det_boxes = np.array([d.box for d in dets], dtype=float).reshape(-1, 4)
+        det_crops = None  # the detector boxes' crop inputs, cut once when both networks read the same
+        if self._same_crops and dets:
+            det_crops = crop_inputs(rgb, height, det_boxes, self.classifier.config)
         if self.segmenter is not None and dets:
-            masks = self.segmenter.predict(rgb, height, det_boxes)
+            masks = self.segmenter.predict(rgb, height, det_boxes, None if det_crops is None else det_crops[0])
             if self.mask_boxes:
                 dets = [_mask_box(d, m, self.pose.config.min_pixels) for d, m in zip(dets, masks, strict=True)]
         t_seg = time.perf_counter()
         if self.classifier is not None and dets:  # on the segmented boxes and the detector's (see _reclassify)
-            dets = self._reclassify(rgb, height, dets, det_boxes)
+            dets = self._reclassify(rgb, height, dets, det_boxes, det_crops)
         t1 = time.perf_counter()
         names = self.detector.config.classes
         strong = [i for i, d in enumerate(dets) if d.score >= self.threshold]
@@ -290,7 +300,14 @@ class BlockPerception:
         (x0, x1), (y0, y1) = self.workspace
         return bool(x0 <= center[0] <= x1 and y0 <= center[1] <= y1)
 
-    def _reclassify(self, rgb: np.ndarray, height: np.ndarray, dets: list, det_boxes: np.ndarray) -> list:
+    def _reclassify(
+        self,
+        rgb: np.ndarray,
+        height: np.ndarray,
+        dets: list,
+        det_boxes: np.ndarray,
+        det_crops: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> list:
         """Detections with class and face probabilities from the crop classifier (blended with the
         detector's). Where the boxes were replaced by the segmented ones, the classifier looks at both
         crops in one batch and their probabilities are averaged (geometric mean): the detector's box gave
@@ -298,7 +315,15 @@ class BlockPerception:
         (docs/perception.md has the figures)."""
         boxes = np.array([d.box for d in dets], dtype=float).reshape(-1, 4)
         two = det_boxes.shape == boxes.shape and not np.array_equal(det_boxes, boxes)
-        preds = self.classifier.predict(rgb, height, np.vstack([boxes, det_boxes]) if two else boxes)
+        from perception.classifier import crop_inputs
+
+        if det_crops is None:
+            det_crops = crop_inputs(rgb, height, det_boxes, self.classifier.config)
+        x, sc = det_crops
+        if two:
+            xb, sb = crop_inputs(rgb, height, boxes, self.classifier.config)
+            x, sc = np.concatenate([xb, x]), np.concatenate([sb, sc])
+        preds = self.classifier.predict_crops(x, sc)
         a = self.blend
         out = []
         n = len(dets)

@@ -124,6 +124,9 @@ def crop_geometry(box: Sequence[float], config: Any) -> tuple[float, float, floa
     return (u0 + u1) / 2, (v0 + v1) / 2, config.crop / side, side
 
 
+CROP_FIELDS = ("crop", "context", "pad", "image_height", "use_depth")  # the config fields crop_inputs reads
+
+
 def crop_inputs(
     rgb: np.ndarray, height: np.ndarray, boxes: np.ndarray, config: ClassifierConfig
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -223,10 +226,13 @@ class BlockClassifier(TrainedNetwork):
         cfg = asdict(self.config) | {"classes": list(self.config.classes)}
         torch.save({"config": cfg, "state_dict": sd}, Path(path))
 
-    @torch.inference_mode()
     def predict(self, rgb: np.ndarray, height: np.ndarray, boxes: np.ndarray) -> list[CropPrediction]:
         """Class and face probabilities of each box (n, 4) of one full-resolution image."""
-        x, s = crop_inputs(rgb, height, boxes, self.config)
+        return self.predict_crops(*crop_inputs(rgb, height, boxes, self.config))
+
+    @torch.inference_mode()
+    def predict_crops(self, x: np.ndarray, s: np.ndarray) -> list[CropPrediction]:
+        """:meth:`predict` on network inputs already cut (:func:`crop_inputs`: x (n, 5, S, S), s (n, 3))."""
         if len(x) == 0:
             return []
         out = self.inference_model()(torch.from_numpy(x), torch.from_numpy(s))

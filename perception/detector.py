@@ -188,22 +188,24 @@ def decode(
         vals, idx = vals[keep], idx[keep]
         w = agn.shape[-1]
         ys, xs = (idx // w), (idx % w)
+        # every map at the peaks in one gather each: (channels, k)
+        probs = heat[b][:, ys, xs].numpy().astype(float)
+        probs = probs / np.maximum(probs.sum(axis=0, keepdims=True), 1e-9)
+        faces = face[b][:, ys, xs].numpy().astype(float)
+        offs = off[b][:, ys, xs].numpy().astype(float)
+        sizes = np.exp(np.minimum(size[b][:, ys, xs].numpy().astype(float), 6.0)) * scale
+        cxs = (xs.numpy() + offs[0]) * scale
+        cys = (ys.numpy() + offs[1]) * scale
         dets = []
-        for v, y, x in zip(vals.tolist(), ys.tolist(), xs.tolist(), strict=True):
-            probs = heat[b, :, y, x].numpy().astype(float)
-            probs = probs / max(probs.sum(), 1e-9)
-            cx = (x + float(off[b, 0, y, x])) * scale
-            cy = (y + float(off[b, 1, y, x])) * scale
-            bw = math.exp(min(float(size[b, 0, y, x]), 6.0)) * scale
-            bh = math.exp(min(float(size[b, 1, y, x]), 6.0)) * scale
-            ci = int(np.argmax(probs))
+        for j, v in enumerate(vals.tolist()):
+            cx, cy, bw, bh = float(cxs[j]), float(cys[j]), float(sizes[0, j]), float(sizes[1, j])
             dets.append(
                 Detection(
                     box=(cx - bw / 2, cy - bh / 2, cx + bw / 2, cy + bh / 2),
-                    cls=config.classes[ci],
+                    cls=config.classes[int(np.argmax(probs[:, j]))],
                     score=float(v),
-                    class_probs=probs,
-                    face_probs=face[b, :, y, x].numpy().astype(float),
+                    class_probs=probs[:, j].copy(),
+                    face_probs=faces[:, j].copy(),
                 )
             )
         result.append(dets)

@@ -190,23 +190,28 @@ class BlockSegmenter(TrainedNetwork):
         sd = self.half_state_dict()
         torch.save({"kind": "segmenter", "config": asdict(self.config), "state_dict": sd}, Path(path))
 
-    @torch.inference_mode()
-    def logits(self, rgb: np.ndarray, height: np.ndarray, boxes: np.ndarray) -> np.ndarray:
-        """(n, S, S) crop logits of the boxes (n, 4) of one full-resolution image."""
-        x, _ = crop_inputs(rgb, height, boxes, self.config)
+    def logits(self, rgb: np.ndarray, height: np.ndarray, boxes: np.ndarray, x: np.ndarray | None = None) -> np.ndarray:
+        """(n, S, S) crop logits of the boxes (n, 4) of one full-resolution image (``x``: their network
+        inputs when already cut, see :func:`crop_inputs`)."""
+        if x is None:
+            x, _ = crop_inputs(rgb, height, boxes, self.config)
         if len(x) == 0:
             return np.zeros((0, self.config.crop, self.config.crop), np.float32)
-        return self.inference_model()(torch.from_numpy(x)).numpy()
+        with torch.inference_mode():
+            return self.inference_model()(torch.from_numpy(x)).numpy()
 
-    def predict(self, rgb: np.ndarray, height: np.ndarray, boxes: np.ndarray) -> list[MaskPatch]:
+    def predict(
+        self, rgb: np.ndarray, height: np.ndarray, boxes: np.ndarray, x: np.ndarray | None = None
+    ) -> list[MaskPatch]:
         """Each box's block pixels in the image (see :func:`uncrop`).
 
         Args:
             rgb: (H, W, 3) uint8 image; height: (H, W) height above the table (m, NaN = no depth);
             boxes: (n, 4) detection boxes in pixels of ``rgb``.
+            x: the boxes' network inputs when already cut (:func:`crop_inputs` with this config).
         """
         boxes = np.asarray(boxes, dtype=float).reshape(-1, 4)
-        lg = self.logits(rgb, height, boxes)
+        lg = self.logits(rgb, height, boxes, x)
         return [uncrop(lg[i], boxes[i], self.config, rgb.shape[:2]) for i in range(len(boxes))]
 
 

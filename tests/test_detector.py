@@ -209,3 +209,28 @@ def test_block_perception_bad_weights(tmp_path: Path) -> None:
 
 RECALL_FLOOR = 0.85  # bench (seed 9001, 40 frames, with the crop classifier): recall 0.96
 CLASS_FLOOR = 0.88  # bench: class accuracy 0.957 (any pose)
+
+
+def test_train_detector_command_on_two_folders(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The command trains on several generated folders (validation: the end of the first), writes weights
+    with a record of the data seeds and the command line; too few frames for --val are refused."""
+    import json
+
+    from megapick.cli import main
+    from megapick.dataset import DatasetConfig, generate
+
+    a, b = tmp_path / "a", tmp_path / "b"
+    generate(3, a, seed=5, config=DatasetConfig(min_blocks=2, max_blocks=3))
+    generate(2, b, seed=6, config=DatasetConfig(min_blocks=2, max_blocks=3))
+    out = tmp_path / "w" / "det.pt"
+    common = ["--epochs", "1", "--width", "8", "--crop", "64", "--batch", "4", "--out", str(out)]
+    assert main(["train-detector", "--data", str(a), "--data", str(b), "--val", "1", *common]) == 0
+    rec = json.loads(out.with_suffix(".json").read_text())
+    assert rec["data"]["folders"] == {str(a): 5, str(b): 6}
+    assert rec["data"]["train_frames"] == 4 and rec["data"]["val_frames"] == 1
+    assert rec["command"].startswith(f"megapick train-detector --data {a} --data {b}") and "--width 8" in rec["command"]
+    assert Detector.load(out).config.width == 8
+    capsys.readouterr()
+    assert main(["train-detector", "--data", str(b), "--val", "2", *common]) != 0
+    err = capsys.readouterr()
+    assert "need more than --val 2" in err.out + err.err and str(b) in err.out + err.err

@@ -12,12 +12,18 @@ HELP = "train the block detector on frames from `megapick dataset` (CPU; writes 
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--data", type=Path, required=True, help="dataset folder (from `megapick dataset`)")
+    parser.add_argument(
+        "--data",
+        type=Path,
+        action="append",
+        required=True,
+        help="dataset folder from `megapick dataset` (repeat for several)",
+    )
     parser.add_argument("--out", type=Path, default=Path("perception/weights/detector.pt"), help="weights file")
     parser.add_argument("--epochs", type=int, default=10)
     parser.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
     parser.add_argument("--frames", type=int, default=0, help="train on only the first N frames (0: all)")
-    parser.add_argument("--val", type=int, default=40, help="frames held out at the end for validation")
+    parser.add_argument("--val", type=int, default=40, help="frames held out at the end of the FIRST folder")
     parser.add_argument("--scale", type=float, default=0.5, help="input scale of the sensor crop (1.0 full, 0.5 half)")
     parser.add_argument("--rgb-only", action="store_true", help="no height channel")
     parser.add_argument("--width", type=int, default=16, help="channels of the first stage")
@@ -35,18 +41,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from megapick.catalog import CLASS_NAMES
     from megapick.console import console, print_table, progress
-    from megapick.dataset import class_shapes_record, dataset_files, load_sample, train_frame
+    from megapick.dataset import class_shapes_record, load_sample, train_frame
+    from megapick.training_runs import command_line, data_seeds, initialised_from, split_frames
     from perception.detector import Detector, DetectorConfig, TrainConfig, train
 
-    files = dataset_files(args.data)
-    if len(files) <= args.val:
-        from megapick.errors import MegapickError
-
-        raise MegapickError(f"{len(files)} frames in {args.data}: need more than --val {args.val}")
-    # validation: always the last --val frames, so runs with different --frames compare on the same set
-    train_files, val_files = files[: len(files) - args.val], files[len(files) - args.val :]
-    if args.frames:
-        train_files = train_files[: args.frames]
+    # validation: always the last --val frames of the first folder, so runs compare on the same set
+    train_files, val_files = split_frames(args.data, args.val, args.frames)
     config = DetectorConfig(
         classes=tuple(CLASS_NAMES), use_depth=not args.rgb_only, input_scale=args.scale, width=args.width
     )
@@ -60,9 +60,8 @@ def run(args: argparse.Namespace) -> int:
         time_limit=args.time_limit,
         snapshots=tuple(float(x) for x in args.snapshots.split(",") if x.strip()),
     )
-    index = (
-        json.loads((Path(args.data) / "index.json").read_text()) if (Path(args.data) / "index.json").is_file() else {}
-    )
+    first = Path(args.data[0]) / "index.json"
+    index = json.loads(first.read_text()) if first.is_file() else {}
     with progress() as bar:
         t = bar.add_task("loading frames", total=len(train_files))
         frames = []
@@ -77,9 +76,9 @@ def run(args: argparse.Namespace) -> int:
     del frames
     from megapick.bench.perception import evaluate_files
 
+    prev = initialised_from(args.init)
     previous = None
-    if args.init is not None and args.init.with_suffix(".json").is_file():
-        prev = json.loads(args.init.with_suffix(".json").read_text())
+    if prev is not None:
         previous = {k: prev.get(k) for k in ("command", "training", "validation", "budget_curve", "initialised_from")}
     metrics = evaluate_files(result.detector, val_files)
     budget = []
@@ -92,18 +91,14 @@ def run(args: argparse.Namespace) -> int:
         "weights": args.out.name,
         "created": time.strftime("%Y-%m-%d %H:%M:%S"),
         "data": {
-            "folder": str(args.data),
-            "seed": index.get("seed"),
+            "folders": data_seeds(args.data),
             "config": index.get("config"),
             "train_frames": len(train_files),
             "val_frames": len(val_files),
         },
         "detector": asdict(config) | {"classes": list(config.classes)},
         "recipe": asdict(recipe),
-        "command": "megapick train-detector "
-        + " ".join(
-            f"--{k.replace('_', '-')} {v}" for k, v in vars(args).items() if k not in ("_run", "debug", "command")
-        ),
+        "command": command_line("train-detector", args),
         "training": {"steps": result.steps, "seconds": round(result.seconds, 1), "history": result.history[-5:]},
         "initialised_from": previous,
         "validation": metrics,
