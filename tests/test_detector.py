@@ -163,7 +163,10 @@ def perception_and_frames():
     from megapick.catalog import CATALOG
     from megapick.dataset import DatasetConfig, Generator
 
-    bp = BlockPerception({n: c.size for n, c in CATALOG.items()})
+    from megapick.workcell import table_area
+
+    # as the scenario runner and the benchmark use it: detections off the table top are dropped
+    bp = BlockPerception({n: c.size for n, c in CATALOG.items()}, workspace=table_area())
     with Generator(31337, DatasetConfig(min_blocks=3, max_blocks=6)) as gen:
         frames = [gen.frame(i) for i in range(5)]
     with Generator(31338, DatasetConfig(min_blocks=0, max_blocks=0, patches=0)) as gen:
@@ -200,6 +203,14 @@ def test_empty_table_gives_no_detections(perception_and_frames) -> None:
     bp, _, empty = perception_and_frames
     assert empty.blocks == []
     assert bp.perceive(empty.rgb, empty.depth, empty.camera, empty.table_z) == []
+    # without the table top, what the detector finds on an empty table is off it (the table's edge at y < 0)
+    (x0, x1), (y0, y1) = bp.workspace
+    bp.workspace = None
+    try:
+        off = bp.perceive(empty.rgb, empty.depth, empty.camera, empty.table_z)
+    finally:
+        bp.workspace = ((x0, x1), (y0, y1))
+    assert all(not (x0 <= e.center[0] <= x1 and y0 <= e.center[1] <= y1) for e in off)
 
 
 def test_block_perception_bad_weights(tmp_path: Path) -> None:
