@@ -29,6 +29,9 @@ WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 DEFAULT_WEIGHTS = WEIGHTS_DIR / "detector.pt"
 DEFAULT_CLASSIFIER = WEIGHTS_DIR / "classifier.pt"
 DEFAULT_SEGMENTER = WEIGHTS_DIR / "segmenter.pt"
+# the classifier's weight against the detector in the class and face probabilities, chosen with the
+# stage-5 detector on seeds 5555 and 6001 (docs/perception.md)
+DEFAULT_BLEND = 0.7
 
 
 @dataclass(frozen=True)
@@ -108,6 +111,7 @@ class BlockPerception:
             ``False`` runs without it (the detector's own class and face probabilities are used).
         blend: weight of the classifier in the combined class/face probabilities (geometric blend
             ``p_classifier**blend * p_detector**(1 - blend)``, renormalised); 1 uses the classifier alone.
+            Default :data:`DEFAULT_BLEND`.
         segmenter: crop-segmenter weights (default: the shipped ``perception/weights/segmenter.pt``);
             ``False`` takes each block's pixels from the depth instead (above the table, inside the box).
         mask_boxes: replace each detection's box by the bounding box of its segmented pixels (when it has
@@ -136,7 +140,7 @@ class BlockPerception:
         weak_threshold: float = 0.2,
         weak_fit_iou: float = 0.9,
         classifier: Path | bool | None = None,
-        blend: float = 1.0,
+        blend: float = DEFAULT_BLEND,
         segmenter: Path | bool | None = None,
         mask_boxes: bool = True,
         workspace: tuple[tuple[float, float], tuple[float, float]] | None = None,

@@ -39,7 +39,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--classifier", type=Path, default=None, help="crop-classifier weights (default: the shipped ones)"
     )
     parser.add_argument("--no-classifier", action="store_true", help="the detector's classes and faces only")
-    parser.add_argument("--blend", type=float, default=1.0, help="weight of the classifier against the detector")
+    parser.add_argument(
+        "--blend",
+        type=float,
+        default=None,
+        help="weight of the classifier against the detector (default: perception's)",
+    )
     parser.add_argument(
         "--segmenter", type=Path, default=None, help="crop-segmenter weights (default: the shipped ones)"
     )
@@ -130,7 +135,7 @@ def benchmark(
     weights: Path | None = None,
     out_dir: Path | None = None,
     classifier: Path | bool | None = None,
-    blend: float = 1.0,
+    blend: float | None = None,
     segmenter: Path | bool | None = None,
     mask_boxes: bool = True,
     two_cores: bool = True,
@@ -149,7 +154,7 @@ def benchmark(
         dims,
         weights,
         classifier=classifier,
-        blend=blend,
+        **({} if blend is None else {"blend": blend}),
         segmenter=segmenter,
         mask_boxes=mask_boxes,
         workspace=workcell.table_area(),
@@ -229,6 +234,7 @@ def benchmark(
         "segmenter_latency_median_ms": round(1000 * float(np.median(seg_s)), 2),
         "pose_latency_median_ms": round(1000 * float(np.median(pose_s)), 2),
         "classifier": bp.classifier is not None,
+        "blend": bp.blend,
         "segmenter": bp.segmenter is not None,
         "mask_boxes": bool(mask_boxes),
         "two_cores": bool(two_cores),
