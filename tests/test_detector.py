@@ -162,7 +162,6 @@ needs_weights = pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shi
 def perception_and_frames():
     from megapick.catalog import CATALOG
     from megapick.dataset import DatasetConfig, Generator
-
     from megapick.workcell import table_area
 
     # as the scenario runner and the benchmark use it: detections off the table top are dropped
