@@ -1,0 +1,45 @@
+"""``megapick bench perception``: the JSON fields users depend on, the one-core switch, and bad input."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from megapick.cli import main
+
+FIELDS = (
+    "frames",
+    "map50",
+    "class_accuracy_upright",
+    "class_accuracy_any",
+    "position_error_median_m",
+    "position_error_p95_m",
+    "yaw_error_median_deg",
+    "face_accuracy",
+    "latency_median_ms",
+    "latency_p95_ms",
+)
+
+
+@pytest.mark.slow
+def test_bench_perception_writes_the_fields(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "p.json"
+    args = ["bench", "perception", "--frames", "2", "--seed", "31350", "--out", str(tmp_path / "img")]
+    assert main([*args, "--json", str(out)]) == 0
+    r = json.loads(out.read_text())
+    assert all(k in r for k in FIELDS) and r["frames"] == 2
+    assert 0.0 <= r["map50"] <= 1.0 and r["latency_median_ms"] > 0 and r["two_cores"] is True
+    assert 0.0 <= r["worker_fit_fraction"] <= 1.0
+    assert (tmp_path / "img" / "confusion.png").stat().st_size > 0
+    one = tmp_path / "one.json"
+    assert main([*args, "--one-core", "--json", str(one)]) == 0
+    r1 = json.loads(one.read_text())
+    assert r1["two_cores"] is False and r1["worker_fit_fraction"] == 0.0
+    # the same frames give the same accuracy figures with or without the worker process
+    assert all(r1[k] == r[k] for k in FIELDS if not k.startswith("latency"))
+    capsys.readouterr()
+    assert main(["bench", "perception", "--frames", "0"]) != 0
+    err = capsys.readouterr()
+    assert "--frames must be at least 1, got 0" in err.out + err.err
