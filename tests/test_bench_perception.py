@@ -33,6 +33,14 @@ def test_bench_perception_writes_the_fields(tmp_path: Path, capsys: pytest.Captu
     assert 0.0 <= r["map50"] <= 1.0 and r["latency_median_ms"] > 0 and r["two_cores"] is True
     assert 0.0 <= r["worker_fit_fraction"] <= 1.0
     assert (tmp_path / "img" / "confusion.png").stat().st_size > 0
+    # the breakdown by visible fraction counts every scored block once, upright ones also in their column
+    vis = r["class_accuracy_by_visibility"]
+    assert set(vis) == {"0.4-0.6", "0.6-0.75", "0.75-1"}
+    assert all(v["upright_n"] <= v["any_n"] for v in vis.values())
+    assert sum(v["any_n"] for v in vis.values()) > 0
+    assert all(v["any_accuracy"] is None or 0.0 <= v["any_accuracy"] <= 1.0 for v in vis.values())
+    any_ok = sum((v["any_accuracy"] or 0.0) * v["any_n"] for v in vis.values())
+    assert any_ok / sum(v["any_n"] for v in vis.values()) == pytest.approx(r["class_accuracy_any"], abs=1e-3)
     one = tmp_path / "one.json"
     assert main([*args, "--one-core", "--json", str(one)]) == 0
     r1 = json.loads(one.read_text())

@@ -61,6 +61,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 SQUARE_CLASSES = ("X1-Y1-Z2", "X2-Y2-Z2")  # on an x side or a y end they look the same
 
 
+# visible-fraction bins of the class accuracy breakdown: (name, lower bound, upper bound). Below 0.4 an
+# instance is heavily occluded and not scored; a block in full view reads 0.8-0.9 (the fraction is of
+# the pixels of its bounding box's hull, which its outline does not fill), so the top bin is "all or
+# nearly all in view"
+VISIBILITY_BINS = (("0.4-0.6", 0.4, 0.6), ("0.6-0.75", 0.6, 0.75), ("0.75-1", 0.75, 1.01))
+
+
 def face_key(resting: str, cls: str = "") -> str:
     """Resting pose up to the sign of a side: upright, upside_down, side_x, side_y (``side`` for the
     classes whose x and y sides are alike)."""
@@ -166,6 +173,7 @@ def benchmark(
     seg_s, pose_s, worker_fits = [], [], []
     lat, cpu, det_s, cls_s, pos_err, yaw_err, face_ok = [], [], [], [], [], [], []
     up_ok = up_n = any_ok = any_n = 0
+    by_vis = {name: {"upright": [0, 0], "any": [0, 0]} for name, _, _ in VISIBILITY_BINS}  # [correct, n]
     with progress() as bar:
         # all frames are rendered first: the renderer's worker threads must not run beside the timed step
         task = bar.add_task(f"rendering (seed {seed})", total=frames)
@@ -206,6 +214,11 @@ def benchmark(
                 if g.resting == "upright":
                     up_ok += ok
                     up_n += 1
+                for name, lo, hi in VISIBILITY_BINS:
+                    if lo <= g.visible_fraction < hi:
+                        for key in ("any", "upright") if g.resting == "upright" else ("any",):
+                            by_vis[name][key][0] += ok
+                            by_vis[name][key][1] += 1
                 same_face = face_key(e.resting, g.cls) == face_key(g.resting, g.cls)
                 face_ok.append(same_face)
                 pos_err.append(float(np.linalg.norm(np.asarray(e.center[:2]) - np.asarray(g.center[:2]))))
@@ -222,6 +235,14 @@ def benchmark(
         "map50": round(stats.map50(), 4),
         "class_accuracy_upright": round(up_ok / max(up_n, 1), 4),
         "class_accuracy_any": round(any_ok / max(any_n, 1), 4),
+        "class_accuracy_by_visibility": {
+            name: {
+                f"{key}_{what}": (round(c / n, 4) if n else None) if what == "accuracy" else n
+                for key, (c, n) in v.items()
+                for what in ("accuracy", "n")
+            }
+            for name, v in by_vis.items()
+        },
         "position_error_median_m": round(float(np.median(pos_err)), 5) if pos_err else None,
         "position_error_p95_m": round(float(np.percentile(pos_err, 95)), 5) if pos_err else None,
         "yaw_error_median_deg": round(float(np.median(yaw_err)), 3) if yaw_err else None,
@@ -331,6 +352,14 @@ def run(args: argparse.Namespace) -> int:
             ("  pose fits done by the worker process", r["worker_fit_fraction"], ""),
             ("CPU time per frame, median (ms)", r["cpu_median_ms"], ""),
             ("machine load average (1 min)", r["load_average"], ""),
+        ],
+    )
+    print_table(
+        "class accuracy by visible fraction (blocks partly hidden by others, the arm or a patch)",
+        ["visible fraction", "upright", "n", "any pose", "n"],
+        [
+            (name, v["upright_accuracy"], v["upright_n"], v["any_accuracy"], v["any_n"])
+            for name, v in r["class_accuracy_by_visibility"].items()
         ],
     )
     print_table(
