@@ -819,9 +819,11 @@ class PoseEstimator:
         args = (task.index, det, task.owned, task.window, roi, task.camera, task.table_z, task.names, task.mask)
         if task.confirm_iou is None:
             return self._one(*args)
-        quick = self._quick()._one(*args)
+        # the full fit begins with the hypothesis the quick one fitted: it is not fitted twice
+        fits: dict[tuple[str, str], tuple] = {}
+        quick = self._quick()._one(*args, fits=fits)
         if quick.ok and quick.iou >= task.confirm_iou - CONFIRM_QUICK_MARGIN:
-            full = quick if self.config.max_hypotheses == 1 else self._one(*args)
+            full = quick if self.config.max_hypotheses == 1 else self._one(*args, fits=fits)
             if full.ok and full.iou >= task.confirm_iou:
                 return full
             quick = full
@@ -906,7 +908,11 @@ class PoseEstimator:
         table_z: float,
         names: Sequence[str],
         given: np.ndarray | None = None,
+        fits: dict[tuple[str, str], tuple] | None = None,
     ) -> PoseResult:
+        """The pose of detection ``i`` (see :meth:`fit`). ``fits``: the fits of hypotheses (class, shape
+        name) from the measured start, shared by calls on the same detection with the same settings but
+        ``max_hypotheses`` (a fit found there is not done again; new ones are added)."""
         cfg = self.config
         u0, v0, u1, v1 = roi_box
         fail = PoseResult(PoseStatus.TOO_FEW_POINTS, det.cls, det.cls, float(det.score), box=tuple(det.box))
@@ -989,19 +995,25 @@ class PoseEstimator:
             best = None
             for pr, c_name, q in alike:
                 if best is None:
-                    q_fit, q_xy, q_yaw, q_iou, q_adj = self._refine(
-                        m,
-                        dontcare,
-                        (u0, v0),
-                        centre0,
-                        long_yaw,
-                        [q],
-                        camera,
-                        table_z,
-                        up_dir=up_dir,
-                        floor=floor,
-                        samples=samples,
-                    )
+                    key = (c_name, q.name)
+                    if fits is not None and key in fits:
+                        q_fit, q_xy, q_yaw, q_iou, q_adj = fits[key]
+                    else:
+                        q_fit, q_xy, q_yaw, q_iou, q_adj = self._refine(
+                            m,
+                            dontcare,
+                            (u0, v0),
+                            centre0,
+                            long_yaw,
+                            [q],
+                            camera,
+                            table_z,
+                            up_dir=up_dir,
+                            floor=floor,
+                            samples=samples,
+                        )
+                        if fits is not None:
+                            fits[key] = (q_fit, q_xy, q_yaw, q_iou, q_adj)
                 else:  # start from the first fit: same footprint, so the same place and long axis
                     f0 = best[2].footprint
                     fitted_long = best[4] + (math.pi / 2 if f0[0] < f0[1] else 0.0)

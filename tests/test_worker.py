@@ -119,6 +119,30 @@ def test_weak_detections_are_confirmed_by_their_fit() -> None:
         est.tasks(dets[:1], None, cam, TABLE_Z, NAMES, depth=depth, confirm_iou=1.5)
 
 
+def test_a_confirmed_weak_detection_gets_the_full_fit_without_refitting(monkeypatch) -> None:
+    """The full fit after the quick check gives what the plain fit gives, and the hypothesis the quick
+    check fitted is not fitted again."""
+    est = PoseEstimator(default_rest_shapes(DIMS))
+    cam, depth, dets = _scene(1, 13)
+    (plain,) = est.tasks(dets, None, cam, TABLE_Z, NAMES, depth=depth)
+    (weak,) = est.tasks(dets, None, cam, TABLE_Z, NAMES, depth=depth, confirm_iou=0.8)
+    calls = []
+    refine = PoseEstimator._refine
+
+    def counted(self, *a, **k):
+        calls.append(k.get("warm", False))
+        return refine(self, *a, **k)
+
+    monkeypatch.setattr(PoseEstimator, "_refine", counted)
+    a = est.fit(plain)
+    n_plain = len(calls)
+    calls.clear()
+    b = est.fit(weak)
+    assert a.ok and b.ok and (a.cls, a.resting, a.yaw, a.iou) == (b.cls, b.resting, b.yaw, b.iou)
+    assert np.array_equal(a.position, b.position)
+    assert len(calls) == n_plain  # quick (one cold fit) + the full one's others, not quick + full
+
+
 @pytest.mark.slow
 def test_block_perception_on_two_cores_gives_the_same_blocks() -> None:
     from megapick import workcell
