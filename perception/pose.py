@@ -14,13 +14,15 @@ Pure numpy + OpenCV (no torch, no ``megapick``). Per detection:
    probabilities and by how well its footprint and height match the measurement, so the measured
    dimensions confirm or correct the detector's class.
 4. **Silhouette fit.** ``(x, y, yaw)`` are refined by maximising the overlap of the projected model of
-   the chosen hypothesis (and of the shapes of the same size, which the silhouette decides between)
-   with the observed above-table mask in the image (or a segmenter's mask; union of convex pieces with
-   a linear edge ramp, soft IoU on a pixel sub-grid), by a batched pattern search. The image
-   silhouette is sharp to a pixel where the noisy depth is not. Cost: the pixels and the model are
-   converted once per fit (:class:`_Silhouette`), so that one evaluation of a batch of poses is a fixed
-   handful of numpy operations; a pose's hull order (which corners outline each piece) is found with
-   OpenCV and reused for the neighbours of a search point as long as it still outlines them.
+   the chosen hypothesis (and of the shapes of the same size, which the silhouette decides between;
+   and, when the block's pixels run into an occluder, of the best larger hypothesis, since the measured
+   extents are then those of the visible part) with the observed above-table mask in the image (or a
+   segmenter's mask; union of convex pieces with a linear edge ramp, soft IoU on a pixel sub-grid), by a
+   batched pattern search. The image silhouette is sharp to a pixel where the noisy depth is not.
+   Cost: the pixels and the model are converted once per fit (:class:`_Silhouette`), so that one
+   evaluation of a batch of poses is a fixed handful of numpy operations; a pose's hull order (which
+   corners outline each piece) is found with OpenCV and reused for the neighbours of a search point as
+   long as it still outlines them.
 5. **Merge.** Estimates of the same block (centres closer than half the smaller footprint side) are
    merged, the higher score kept.
 
@@ -245,6 +247,14 @@ class PoseConfig:
             better by ``prune_nats * iou_scale`` to win).
         max_hypotheses: fit at most this many of those shapes, best ranked first (0: no limit); 1 gives
             a quick check of a detection (is there a block that fits?) at the cost of one fit.
+        size_nats: when the block's pixels run into an occluder (see ``occluded_contact``), the best
+            hypothesis of a larger size in the same face group is fitted too if its score (prior and
+            dimensions) is within this many nats of the chosen one's; the silhouette decides (0: off).
+            Measured on the tuning seeds (docs/perception.md): a 1x4 behind a patch or the arm was
+            taken for a 1x3.
+        occluded_contact: pixels of an occluder (no depth or higher than ``max_height``, after a 5x5
+            opening that removes the sensor's dropout along edges) within 2 px of the block's pixels that
+            make its extents a lower bound.
     """
 
     table_margin: float = 0.008
@@ -272,6 +282,8 @@ class PoseConfig:
     yaw_scan: int = 12
     prune_nats: float = 2.3
     max_hypotheses: int = 0
+    size_nats: float = 1.5
+    occluded_contact: int = 3
 
 
 class PoseStatus(Enum):
@@ -960,7 +972,7 @@ class PoseEstimator:
         top = float(_percentile(h, cfg.height_percentile))
         centre0, axes, extents, zc = self._footprint(pts, camera)
         ranked = self._rank(det, names, top, extents, cfg.depth_sigma * zc**2)
-        prior, cls, shape = ranked[0]
+        _, prior, cls, shape = ranked[0]
         shape_name = shape.name
         long_yaw = math.atan2(axes[1, 0], axes[0, 0])
         xy = centre0
@@ -978,13 +990,39 @@ class PoseEstimator:
             def close(a: float, b: float) -> bool:  # as np.isclose(a, b, atol=3e-3)
                 return abs(a - b) <= 3e-3 + 1e-5 * abs(b)
 
-            alike = [
-                (pr, c_name, q)
-                for pr, c_name, q in ranked
-                if q.group == shape.group
-                and abs(q.height - hb) <= 3e-3
-                and all(close(a, b) for a, b in zip(sorted(q.footprint), fp, strict=True))
-            ]
+            def same_size(q: RestShape) -> bool:
+                return (
+                    q.group == shape.group
+                    and abs(q.height - hb) <= 3e-3
+                    and all(close(a, b) for a, b in zip(sorted(q.footprint), fp, strict=True))
+                )
+
+            alike = [(pr, c_name, q, total - pr) for total, pr, c_name, q in ranked if same_size(q)]
+            # a block whose outline runs into an occluder (no depth, or something high in front) may go on
+            # behind it: its measured extents are those of the visible part. The best larger hypothesis
+            # of the same face group, when its score (prior and dimensions) comes within ``size_nats``
+            # of the chosen one's, is fitted too (the silhouette does not count hidden pixels against
+            # a model)
+            rival = None
+            if cfg.size_nats > 0 and cfg.max_hypotheses != 1:
+                # an occluder: the pixels without depth or too high that survive an opening (the
+                # sensor's dropout along edges and its speckle do not)
+                k = np.ones((5, 5), np.uint8)
+                solid = cv2.morphologyEx(occluder.astype(np.uint8), cv2.MORPH_OPEN, k).astype(bool)
+                ring = cv2.dilate(m.astype(np.uint8), k).astype(bool) & ~m
+                if int((ring & solid).sum()) >= cfg.occluded_contact:
+                    rival = next(
+                        (
+                            (pr, c_name, q, total - pr)
+                            for total, pr, c_name, q in ranked
+                            if q.group == shape.group
+                            and not same_size(q)
+                            and sorted(q.footprint)[0] >= fp[0] - 3e-3
+                            and sorted(q.footprint)[1] >= fp[1] - 3e-3
+                            and total >= ranked[0][0] - cfg.size_nats
+                        ),
+                        None,
+                    )
             samples = self._samples(m, dontcare, (u0, v0))
             # a hypothesis far less likely a priori could only win by a silhouette much better than
             # the chosen one's; it is not fitted
@@ -993,7 +1031,7 @@ class PoseEstimator:
             if cfg.max_hypotheses > 0:
                 alike = alike[: cfg.max_hypotheses]
             best = None
-            for pr, c_name, q in alike:
+            for pr, c_name, q, dim_score in alike:
                 if best is None:
                     key = (c_name, q.name)
                     if fits is not None and key in fits:
@@ -1033,8 +1071,26 @@ class PoseEstimator:
                     )
                 total = q_adj / cfg.iou_scale + pr
                 if best is None or total > best[0]:
-                    best = (total, c_name, q_fit, q_xy, q_yaw, q_iou)
-            _, cls, shape, xy, yaw, iou = best
+                    best = (total, c_name, q_fit, q_xy, q_yaw, q_iou, dim_score)
+            if rival is not None:
+                pr, c_name, q, dim_score = rival
+                q_fit, q_xy, q_yaw, q_iou, q_adj = self._refine(
+                    m,
+                    dontcare,
+                    (u0, v0),
+                    centre0,
+                    long_yaw,
+                    [q],
+                    camera,
+                    table_z,
+                    up_dir=up_dir,
+                    floor=floor,
+                    samples=samples,
+                )
+                # compared with the dimensions' part of the score, which differs between the sizes
+                if q_adj / cfg.iou_scale + pr + dim_score > best[0] + best[6]:
+                    best = (0.0, c_name, q_fit, q_xy, q_yaw, q_iou, dim_score)
+            _, cls, shape, xy, yaw, iou, _ = best
             shape_name = shape.name
         asym = shape.off_centre or _asymmetric(list(shape.model_pieces()))
         period = 2 * math.pi if asym else footprint_period(shape.footprint)
@@ -1106,7 +1162,8 @@ class PoseEstimator:
         of class and face group (weighted) and the match of the measured dimensions.
 
         Returns:
-            (score, class name, shape) tuples; the score of the dimension-free part is the prior.
+            (score, prior, class name, shape) tuples: the score is the prior (the detector's part) less
+            the dimension mismatch.
         """
         cfg = self.config
         # the measured sizes are noisier where the depth is (far end of the table): widen the tolerances
@@ -1128,7 +1185,7 @@ class PoseEstimator:
         if not out:
             raise PerceptionError(f"no detector class is among the known classes {sorted(self.class_shapes)}")
         out.sort(key=lambda t: -t[0])
-        return [(prior, cname, shape) for _, prior, cname, shape in out]
+        return out
 
     def _refine(
         self,

@@ -397,3 +397,49 @@ def test_empty_model_covers_nothing() -> None:
     assert np.array_equal(sil.cost(P0)[0], [0.0])
     P, cost = _pattern_search(P0, sil, 10)
     assert np.array_equal(P, P0) and np.array_equal(cost, [0.0])
+
+
+def _hidden_end_scene(cls: str, hide: bool) -> tuple:
+    """An upright block (yaw 0.3) whose +y quarter is behind a patch without depth (``hide``), and a
+    detection of its visible part that favours X1-Y2-Z2 over X1-Y4-Z2 (0.55 to 0.35)."""
+    rng = np.random.default_rng(21)
+    cam = camera()
+    origin, Rb = box_pose(cls, 0.55, 0.5, 0.3, "upright")
+    depth = render_depth(cam, [(cls, origin, Rb)], 0.004, rng)
+    X, Y, Z = DIMS[cls]
+
+    def image_box(y0: float, y1: float) -> np.ndarray:
+        corners = np.array([[sx * X / 2, y, z] for sx in (-1, 1) for y in (y0, y1) for z in (0, Z)])
+        uv, _ = cam.project(corners @ Rb.T + origin)
+        return np.array([uv[:, 0].min(), uv[:, 1].min(), uv[:, 0].max(), uv[:, 1].max()])
+
+    visible = (-Y / 2, Y / 2 - 0.031) if hide else (-Y / 2, Y / 2)
+    if hide:
+        u0, v0, u1, v1 = image_box(Y / 2 - 0.031, Y / 2).round().astype(int)
+        # the patch: the image box of the hidden quarter
+        depth[v0 - 2 : v1 + 3, u0 - 2 : u1 + 3] = np.nan
+    box = tuple(float(b) for b in image_box(*visible))
+    probs = np.full(len(NAMES), 0.025)
+    probs[NAMES.index("X1-Y2-Z2")] = 0.55
+    probs[NAMES.index("X1-Y4-Z2")] = 0.35
+    faces = np.array([0.9, 0.05, 0.05])
+    return cam, depth, FakeDetection(box, "X1-Y2-Z2", 0.8, probs, faces), np.array([0.55, 0.5])
+
+
+def test_a_block_running_into_an_occluder_may_be_longer_than_it_looks() -> None:
+    """Three quarters of a 1x4 in view, the rest behind a patch without depth, and a detector that says
+    1x2: with ``size_nats`` the larger hypothesis is fitted too and wins; without it the 1x2 stays.
+    A 1x2 in full view with the same detection is not made longer."""
+    from perception.pose import PoseConfig
+
+    shapes = default_rest_shapes(DIMS, rests=("upright",))
+    cam, depth, det, xy = _hidden_end_scene("X1-Y4-Z2", hide=True)
+    on = PoseEstimator(shapes, PoseConfig(size_nats=1.5))
+    off = PoseEstimator(shapes, PoseConfig(size_nats=0.0))
+    (r,) = on.estimate([det], None, cam, TABLE_Z, NAMES, depth=depth)
+    assert r.ok and r.cls == "X1-Y4-Z2" and np.linalg.norm(r.center[:2] - xy) < 0.005, (r.cls, r.center)
+    (r0,) = off.estimate([det], None, cam, TABLE_Z, NAMES, depth=depth)
+    assert r0.ok and r0.cls != "X1-Y4-Z2"
+    cam, depth, det, xy = _hidden_end_scene("X1-Y2-Z2", hide=False)
+    (r,) = on.estimate([det], None, cam, TABLE_Z, NAMES, depth=depth)
+    assert r.ok and r.cls == "X1-Y2-Z2" and np.linalg.norm(r.center[:2] - xy) < 0.003
