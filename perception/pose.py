@@ -1030,6 +1030,13 @@ class PoseEstimator:
             alike = [a for a in alike if a[0] >= top_prior - cfg.prune_nats]
             if cfg.max_hypotheses > 0:
                 alike = alike[: cfg.max_hypotheses]
+
+            def fit_shape(q: RestShape, xy0: np.ndarray, long0: float, warm: bool) -> tuple:
+                return self._refine(
+                    m, dontcare, (u0, v0), xy0, long0, [q], camera, table_z,
+                    warm=warm, up_dir=up_dir, floor=floor, samples=samples,
+                )  # fmt: skip
+
             best = None
             for pr, c_name, q, dim_score in alike:
                 if best is None:
@@ -1037,56 +1044,19 @@ class PoseEstimator:
                     if fits is not None and key in fits:
                         q_fit, q_xy, q_yaw, q_iou, q_adj = fits[key]
                     else:
-                        q_fit, q_xy, q_yaw, q_iou, q_adj = self._refine(
-                            m,
-                            dontcare,
-                            (u0, v0),
-                            centre0,
-                            long_yaw,
-                            [q],
-                            camera,
-                            table_z,
-                            up_dir=up_dir,
-                            floor=floor,
-                            samples=samples,
-                        )
+                        q_fit, q_xy, q_yaw, q_iou, q_adj = fit_shape(q, centre0, long_yaw, False)
                         if fits is not None:
                             fits[key] = (q_fit, q_xy, q_yaw, q_iou, q_adj)
                 else:  # start from the first fit: same footprint, so the same place and long axis
                     f0 = best[2].footprint
                     fitted_long = best[4] + (math.pi / 2 if f0[0] < f0[1] else 0.0)
-                    q_fit, q_xy, q_yaw, q_iou, q_adj = self._refine(
-                        m,
-                        dontcare,
-                        (u0, v0),
-                        best[3],
-                        fitted_long,
-                        [q],
-                        camera,
-                        table_z,
-                        warm=True,
-                        up_dir=up_dir,
-                        floor=floor,
-                        samples=samples,
-                    )
+                    q_fit, q_xy, q_yaw, q_iou, q_adj = fit_shape(q, best[3], fitted_long, True)
                 total = q_adj / cfg.iou_scale + pr
                 if best is None or total > best[0]:
                     best = (total, c_name, q_fit, q_xy, q_yaw, q_iou, dim_score)
             if rival is not None:
                 pr, c_name, q, dim_score = rival
-                q_fit, q_xy, q_yaw, q_iou, q_adj = self._refine(
-                    m,
-                    dontcare,
-                    (u0, v0),
-                    centre0,
-                    long_yaw,
-                    [q],
-                    camera,
-                    table_z,
-                    up_dir=up_dir,
-                    floor=floor,
-                    samples=samples,
-                )
+                q_fit, q_xy, q_yaw, q_iou, q_adj = fit_shape(q, centre0, long_yaw, False)
                 # compared with the dimensions' part of the score, which differs between the sizes
                 if q_adj / cfg.iou_scale + pr + dim_score > best[0] + best[6]:
                     best = (0.0, c_name, q_fit, q_xy, q_yaw, q_iou, dim_score)
