@@ -2,8 +2,21 @@
 
 It never imports ``megapick`` or pybullet: images arrive as numpy arrays with their intrinsics
 and extrinsics.
+
+Importing it before torch sets ``GOMP_SPINCOUNT=20000`` (unless ``GOMP_SPINCOUNT`` or
+``OMP_WAIT_POLICY`` is already set): torch's OpenMP threads (libgomp) otherwise spin for 300,000 rounds
+after every parallel region before they sleep, several milliseconds of a core after each network
+layer, which the pose worker process (:mod:`perception.worker`) and OpenCV need on a two-core
+machine. Measured on this machine (each frame run by both settings in turn, two processes, four
+comparisons of 80 frames on seeds 4242 and 9001): the perception step's median 3-10 % lower (84 -> 76,
+75 -> 72, 84 -> 82, 73 -> 69 ms), from the pose part; the networks were not slower.
 """
 
-from perception.errors import PerceptionError
+import os
+
+if "GOMP_SPINCOUNT" not in os.environ and "OMP_WAIT_POLICY" not in os.environ:
+    os.environ["GOMP_SPINCOUNT"] = "20000"
+
+from perception.errors import PerceptionError  # noqa: E402
 
 __all__ = ["PerceptionError"]
