@@ -47,8 +47,11 @@ def _fmt(v: object) -> str:
     return str(v)
 
 
-def progress() -> Progress:
-    """A progress bar for long loops: ``with progress() as p: t = p.add_task("...", total=n)``."""
+def progress(auto_refresh: bool = True) -> Progress:
+    """A progress bar for long loops: ``with progress() as p: t = p.add_task("...", total=n)``.
+
+    ``auto_refresh=False``: no refresh thread; the bar is drawn only on ``p.refresh()`` (a timed loop
+    draws it between the timed steps, so that drawing does not take the CPU from them)."""
     return Progress(
         TextColumn("[progress.description]{task.description}"),
         BarColumn(),
@@ -57,4 +60,5 @@ def progress() -> Progress:
         TimeRemainingColumn(),
         console=err_console,
         transient=False,
+        auto_refresh=auto_refresh,
     )

@@ -51,3 +51,19 @@ def test_bench_perception_writes_the_fields(tmp_path: Path, capsys: pytest.Captu
     assert main(["bench", "perception", "--frames", "0"]) != 0
     err = capsys.readouterr()
     assert "--frames must be at least 1, got 0" in err.out + err.err
+
+
+def test_a_bar_without_auto_refresh_starts_no_thread() -> None:
+    """The timed loop's bar is drawn between frames only: no refresh thread runs beside the timed step."""
+    import threading
+
+    from megapick.console import progress
+
+    before = threading.active_count()
+    with progress(auto_refresh=False) as bar:
+        task = bar.add_task("x", total=2)
+        bar.advance(task)
+        bar.refresh()
+        assert threading.active_count() == before
+    with progress() as bar:
+        assert threading.active_count() == before + 1  # the default draws from its own thread

@@ -174,7 +174,8 @@ def benchmark(
     lat, cpu, det_s, cls_s, pos_err, yaw_err, face_ok = [], [], [], [], [], [], []
     up_ok = up_n = any_ok = any_n = 0
     by_vis = {name: {"upright": [0, 0], "any": [0, 0]} for name, _, _ in VISIBILITY_BINS}  # [correct, n]
-    with progress() as bar:
+    # the bar is drawn between frames (no refresh thread beside the timed step)
+    with progress(auto_refresh=False) as bar:
         # all frames are rendered first: the renderer's worker threads must not run beside the timed step
         task = bar.add_task(f"rendering (seed {seed})", total=frames)
         samples = []
@@ -182,6 +183,7 @@ def benchmark(
             s.segmentation = None
             samples.append(s)
             bar.advance(task)
+            bar.refresh()
         task = bar.add_task("perception", total=frames)
         for fi, s in enumerate(samples):
             gts = [b for b in s.blocks if b.box is not None]
@@ -227,6 +229,7 @@ def benchmark(
                     fp_est = shapes[e.cls][e.resting].footprint
                     yaw_err.append(math.degrees(footprint_yaw_error(e.yaw, fp_est, g.yaw, fp_true)))
             bar.advance(task)
+            bar.refresh()
     conf = stats.confusion
     pr = stats.precision_recall()
     result = {
