@@ -53,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
     times, pos_err, rot_err, seeds_tried = [], [], [], []
     statuses: dict[str, int] = {s.value: 0 for s in IKStatus}
     success = 0
-    with progress() as bar:
+    with progress(auto_refresh=False) as bar:  # drawn between solves, not beside the timed ones
         task = bar.add_task("IK solve", total=args.n)
         for T in targets:
             res = ik.solve(T, free_yaw=args.free_yaw)
@@ -67,6 +67,7 @@ def run(args: argparse.Namespace) -> int:
                 if ep <= config.tol_pos and er <= config.tol_rot:
                     success += 1
             bar.advance(task)
+            bar.refresh()
         k = min(args.branches, args.n)
         branches, enum_times = [], []
         task = bar.add_task("branches", total=k)
@@ -76,6 +77,7 @@ def run(args: argparse.Namespace) -> int:
             enum_times.append(time.perf_counter() - t0)
             branches.append(sum(r.q is not None for r in found))
             bar.advance(task)
+            bar.refresh()
 
     ms = np.array(times) * 1e3
     out = {

@@ -150,7 +150,7 @@ def run(args: argparse.Namespace) -> int:
     invalid_reasons: dict[str, str] = {}
     for name in planners:
         rows = []
-        with progress() as bar:
+        with progress(auto_refresh=False) as bar:  # drawn between problems, not beside the timed planning
             task = bar.add_task(f"{name}", total=len(problems))
             for p in problems:
                 # one checker per query, dropped after it (700 kept alive held about 2 GB); the certified
@@ -190,6 +190,7 @@ def run(args: argparse.Namespace) -> int:
                     }
                 )
                 bar.advance(task)
+                bar.refresh()
         entry = _summary(rows)
         entry["scenes"] = {s: _summary([r for r in rows if r["scene"] == s]) for s in scenes}
         entry["problems"] = rows
