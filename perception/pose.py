@@ -15,10 +15,11 @@ Pure numpy + OpenCV (no torch, no ``megapick``). Per detection:
    dimensions confirm or correct the detector's class.
 4. **Silhouette fit.** ``(x, y, yaw)`` are refined by maximising the overlap of the projected model of
    the chosen hypothesis (and of the shapes of the same size, which the silhouette decides between;
-   and, when the block's pixels run into an occluder, of the best larger hypothesis, since the measured
-   extents are then those of the visible part) with the observed above-table mask in the image (or a
-   segmenter's mask; union of convex pieces with a linear edge ramp, soft IoU on a pixel sub-grid), by a
-   batched pattern search. The image silhouette is sharp to a pixel where the noisy depth is not.
+   and, when the block's pixels run into an occluder or a block in front, of the best larger
+   hypothesis, since the measured extents are then those of the visible part) with the observed
+   above-table mask in the image (or a segmenter's mask; union of convex pieces with a linear edge ramp,
+   soft IoU on a pixel sub-grid), by a batched pattern search. The image silhouette is sharp to a pixel
+   where the noisy depth is not.
    Cost: the pixels and the model are converted once per fit (:class:`_Silhouette`), so that one
    evaluation of a batch of poses is a fixed handful of numpy operations; a pose's hull order (which
    corners outline each piece) is found with OpenCV and reused for the neighbours of a search point as
@@ -252,9 +253,11 @@ class PoseConfig:
             dimensions) is within this many nats of the chosen one's; the silhouette decides (0: off).
             Measured on the tuning seeds (docs/perception.md): a 1x4 behind a patch or the arm was
             taken for a 1x3.
-        occluded_contact: pixels of an occluder (no depth or higher than ``max_height``, after a 5x5
-            opening that removes the sensor's dropout along edges) within 2 px of the block's pixels that
-            make its extents a lower bound.
+        occluded_contact: pixels of an occluder within 2 px of the block's pixels that make its extents
+            a lower bound: no depth or higher than ``max_height`` (after a 5x5 opening that removes the
+            sensor's dropout along edges), or another detection's block pixels nearer the camera than
+            the block's median distance less ``front_margin``.
+        front_margin: see ``occluded_contact`` (m; 0: other blocks never count as occluders).
     """
 
     table_margin: float = 0.008
@@ -284,6 +287,7 @@ class PoseConfig:
     max_hypotheses: int = 0
     size_nats: float = 1.5
     occluded_contact: int = 3
+    front_margin: float = 0.02
 
 
 class PoseStatus(Enum):
@@ -1006,10 +1010,19 @@ class PoseEstimator:
             rival = None
             if cfg.size_nats > 0 and cfg.max_hypotheses != 1:
                 # an occluder: the pixels without depth or too high that survive an opening (the
-                # sensor's dropout along edges and its speckle do not)
+                # sensor's dropout along edges and its speckle do not), and a block in front
                 k = np.ones((5, 5), np.uint8)
                 solid = cv2.morphologyEx(occluder.astype(np.uint8), cv2.MORPH_OPEN, k).astype(bool)
                 ring = cv2.dilate(m.astype(np.uint8), k).astype(bool) & ~m
+                if cfg.front_margin > 0:
+                    cam_p = np.asarray(camera.position, dtype=float)
+                    near = float(np.median(np.linalg.norm(pts - cam_p, axis=1)))
+                    other = ring & block & ~mine
+                    if other.any():
+                        dist = np.linalg.norm(roi[other] - cam_p, axis=1)
+                        front = np.zeros_like(other)
+                        front[other] = dist < near - cfg.front_margin
+                        solid = solid | front
                 if int((ring & solid).sum()) >= cfg.occluded_contact:
                     rival = next(
                         (

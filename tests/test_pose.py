@@ -443,3 +443,37 @@ def test_a_block_running_into_an_occluder_may_be_longer_than_it_looks() -> None:
     cam, depth, det, xy = _hidden_end_scene("X1-Y2-Z2", hide=False)
     (r,) = on.estimate([det], None, cam, TABLE_Z, NAMES, depth=depth)
     assert r.ok and r.cls == "X1-Y2-Z2" and np.linalg.norm(r.center[:2] - xy) < 0.003
+
+
+def test_a_block_in_front_counts_as_an_occluder(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A low 1x4 (38 mm) whose +y quarter is hidden behind a 2x2 (57 mm) standing in front of it (nearer
+    the camera), a detection of each, the 1x4's favouring 1x2: with ``front_margin`` the 2x2 counts as
+    an occluder and the 1x4 is found; with 0 it does not."""
+    from perception.pose import PoseConfig
+
+    monkeypatch.setitem(DIMS, "X1-Y4-Z1", (0.031, 0.127, 0.038))
+    names = ["X1-Y2-Z1", "X1-Y4-Z1", "X2-Y2-Z2"]
+    dims = {n: DIMS[n] for n in names}
+    rng = np.random.default_rng(5)
+    cam = camera()
+    o4, R4 = box_pose("X1-Y4-Z1", 0.60, 0.50, 0.0, "upright")
+    # the 2x2 touching the 1x4's near side (smaller x), over its last 32 mm in +y
+    o2, R2 = box_pose("X2-Y2-Z2", 0.60 - 0.0155 - 0.0315 - 0.001, 0.5635 - 0.032 + 0.0315, 0.0, "upright")
+    depth = render_depth(cam, [("X1-Y4-Z1", o4, R4), ("X2-Y2-Z2", o2, R2)], 0.003, rng)
+    f = detection_for(cam, "X2-Y2-Z2", o2, R2, "upright")
+    front = FakeDetection(f.box, "X2-Y2-Z2", 0.9, np.array([0.05, 0.05, 0.9]), f.face_probs)
+    X, Y, Z = DIMS["X1-Y4-Z1"]
+    corners = np.array([[sx * X / 2, y, z] for sx in (-1, 1) for y in (-Y / 2, Y / 2 - 0.032) for z in (0, Z)])
+    uv, _ = cam.project(corners @ R4.T + o4)
+    box = (uv[:, 0].min(), uv[:, 1].min(), uv[:, 0].max(), uv[:, 1].max())  # the visible part's
+    det = FakeDetection(box, "X1-Y2-Z1", 0.8, np.array([0.55, 0.35, 0.1]), np.array([0.9, 0.05, 0.05]))
+    shapes = default_rest_shapes(dims, rests=("upright",))
+    results = {}
+    for margin in (0.02, 0.0):
+        est = PoseEstimator(shapes, PoseConfig(front_margin=margin))
+        out = est.estimate([front, det], None, cam, TABLE_Z, names, depth=depth)
+        results[margin] = {r.cls: r for r in out if r.ok}
+    assert {"X2-Y2-Z2", "X1-Y4-Z1"} <= set(results[0.02]), sorted(results[0.02])
+    r = results[0.02]["X1-Y4-Z1"]
+    assert np.linalg.norm(r.center[:2] - [0.60, 0.50]) < 0.005, r.center
+    assert "X1-Y4-Z1" not in results[0.0] and "X1-Y2-Z1" in results[0.0], sorted(results[0.0])
