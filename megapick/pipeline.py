@@ -388,7 +388,15 @@ class _Run:
                 else:
                     rec.success = True
             elif bid not in self.failed:
-                reason = "never detected" if rec.detected_class is None else "not moved (no task was given for it)"
+                retried = self.extras.get("retry_reasons", {}).get(bid)
+                if rec.detected_class is None:
+                    reason = "never detected"
+                elif retried:
+                    # the retry never came: after the last attempt no task was given for the block (it was
+                    # not detected again, or not as a block to move)
+                    reason = f"no retry was possible (not detected again as a block to move) after: {retried[-1]}"
+                else:
+                    reason = "not moved (no task was given for it)"
                 rec.fail(reason)
         run = RunRecord(
             scenario=self.scenario.name,

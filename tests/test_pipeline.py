@@ -121,6 +121,32 @@ def test_a_failed_grasp_is_retried_from_a_fresh_frame(monkeypatch, tmp_path: Pat
     assert rec.success and b.placement_error_m <= 0.005
 
 
+@pytest.mark.slow
+def test_a_block_not_seen_again_after_a_failed_attempt_says_so(monkeypatch, tmp_path: Path) -> None:
+    """The first frame reports the block 10 cm off (the grasp misses), later frames do not show it: the
+    failure names the attempt that failed and that no retry was possible."""
+    import dataclasses
+
+    from megapick import sensing
+    from megapick.pipeline import run_scenario
+
+    original = sensing.Perception._oracle
+    frames = {"n": 0}
+
+    def vanishing_oracle(self):
+        blocks = original(self)
+        frames["n"] += 1
+        if frames["n"] > 1:
+            return []
+        return [dataclasses.replace(b, position=b.position + np.array([0.0, 0.10, 0.0])) for b in blocks]
+
+    monkeypatch.setattr(sensing.Perception, "_oracle", vanishing_oracle)
+    rec = run_scenario(one_block("X1-Y2-Z2"), planner="rrtconnect", out_dir=tmp_path)
+    b = rec.block("b")
+    assert frames["n"] >= 2 and b.retries == 1 and not rec.success
+    assert "no retry was possible" in b.failure and "missed the block" in b.failure, b.failure
+
+
 def test_near_line_fallback_stays_on_the_line() -> None:
     """The joint-interpolation fallback of a straight descent keeps the tool on the line, or is refused."""
     from megapick.grasps import above, pose, top_down_rotation
