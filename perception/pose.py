@@ -1002,40 +1002,27 @@ class PoseEstimator:
                 )
 
             alike = [(pr, c_name, q, total - pr) for total, pr, c_name, q in ranked if same_size(q)]
-            # a block whose outline runs into an occluder (no depth, or something high in front) may go on
-            # behind it: its measured extents are those of the visible part. The best larger hypothesis
-            # of the same face group, when its score (prior and dimensions) comes within ``size_nats``
-            # of the chosen one's, is fitted too (the silhouette does not count hidden pixels against
-            # a model)
+            # a block whose outline runs into an occluder (no depth, something high, or a block in front)
+            # may go on behind it: its measured extents are those of the visible part. The best larger
+            # hypothesis of the same face group, when its score (prior and dimensions) comes within
+            # ``size_nats`` of the chosen one's, is fitted too (the silhouette does not count hidden
+            # pixels against a model)
             rival = None
             if cfg.size_nats > 0 and cfg.max_hypotheses != 1:
-                # an occluder: the pixels without depth or too high that survive an opening (the
-                # sensor's dropout along edges and its speckle do not), and a block in front
-                k = np.ones((5, 5), np.uint8)
-                solid = cv2.morphologyEx(occluder.astype(np.uint8), cv2.MORPH_OPEN, k).astype(bool)
-                ring = cv2.dilate(m.astype(np.uint8), k).astype(bool) & ~m
-                if cfg.front_margin > 0:
-                    cam_p = np.asarray(camera.position, dtype=float)
-                    near = float(np.median(np.linalg.norm(pts - cam_p, axis=1)))
-                    other = ring & block & ~mine
-                    if other.any():
-                        dist = np.linalg.norm(roi[other] - cam_p, axis=1)
-                        front = np.zeros_like(other)
-                        front[other] = dist < near - cfg.front_margin
-                        solid = solid | front
-                if int((ring & solid).sum()) >= cfg.occluded_contact:
-                    rival = next(
-                        (
-                            (pr, c_name, q, total - pr)
-                            for total, pr, c_name, q in ranked
-                            if q.group == shape.group
-                            and not same_size(q)
-                            and sorted(q.footprint)[0] >= fp[0] - 3e-3
-                            and sorted(q.footprint)[1] >= fp[1] - 3e-3
-                            and total >= ranked[0][0] - cfg.size_nats
-                        ),
-                        None,
-                    )
+                larger = next(
+                    (
+                        (pr, c_name, q, total - pr)
+                        for total, pr, c_name, q in ranked
+                        if q.group == shape.group
+                        and not same_size(q)
+                        and sorted(q.footprint)[0] >= fp[0] - 3e-3
+                        and sorted(q.footprint)[1] >= fp[1] - 3e-3
+                        and total >= ranked[0][0] - cfg.size_nats
+                    ),
+                    None,
+                )
+                if larger is not None and self._runs_into_occluder(m, block, mine, occluder, roi, pts, camera):
+                    rival = larger
             samples = self._samples(m, dontcare, (u0, v0))
             # a hypothesis far less likely a priori could only win by a silhouette much better than
             # the chosen one's; it is not fitted
@@ -1099,6 +1086,34 @@ class PoseEstimator:
             n_pixels=npx,
             reason="" if cls == det.cls else f"class corrected from {det.cls} by the measured dimensions",
         )
+
+    def _runs_into_occluder(
+        self,
+        m: np.ndarray,
+        block: np.ndarray,
+        mine: np.ndarray,
+        occluder: np.ndarray,
+        roi: np.ndarray,
+        pts: np.ndarray,
+        camera,
+    ) -> bool:
+        """Whether the block's pixels ``m`` touch an occluder (``occluded_contact`` pixels within 2 px):
+        pixels without depth or too high that survive a 5x5 opening (the sensor's dropout along edges
+        and its speckle do not), or another detection's block pixels nearer the camera than the block's
+        median distance less ``front_margin``."""
+        cfg = self.config
+        k = np.ones((5, 5), np.uint8)
+        solid = cv2.morphologyEx(occluder.astype(np.uint8), cv2.MORPH_OPEN, k).astype(bool)
+        ring = cv2.dilate(m.astype(np.uint8), k).astype(bool) & ~m
+        if cfg.front_margin > 0:
+            other = ring & block & ~mine
+            if other.any():
+                cam_p = np.asarray(camera.position, dtype=float)
+                near = float(np.median(np.linalg.norm(pts - cam_p, axis=1)))
+                front = np.zeros_like(other)
+                front[other] = np.linalg.norm(roi[other] - cam_p, axis=1) < near - cfg.front_margin
+                solid |= front
+        return int((ring & solid).sum()) >= cfg.occluded_contact
 
     def _footprint(self, pts: np.ndarray, camera) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
         """Top-view centre (2,), principal axes (2, 2) (columns; long first), extents (long, short) (m)
