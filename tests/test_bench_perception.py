@@ -67,3 +67,22 @@ def test_a_bar_without_auto_refresh_starts_no_thread() -> None:
         assert threading.active_count() == before
     with progress() as bar:
         assert threading.active_count() == before + 1  # the default draws from its own thread
+
+
+@pytest.mark.slow
+def test_compare_env_times_two_processes_in_turn(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``--compare-env``: the step timed in this environment and with the override, the same frames in turn;
+    a malformed override is refused with the expected form."""
+    out = tmp_path / "cmp.json"
+    args = ["bench", "perception", "--frames", "2", "--seed", "31350", "--compare-env", "GOMP_SPINCOUNT=300000"]
+    assert main([*args, "--json", str(out)]) == 0
+    r = json.loads(out.read_text())
+    assert r["frames"] == 2 and r["overrides"] == {"GOMP_SPINCOUNT": "300000"}
+    for name in ("this environment", "with GOMP_SPINCOUNT=300000"):
+        v = r[name]
+        assert 0 < v["latency_median_ms"] <= v["latency_p95_ms"]
+        assert all(v[f"{p}_median_ms"] > 0 for p in ("detect", "segment", "classify", "pose"))
+    capsys.readouterr()
+    assert main(["bench", "perception", "--frames", "2", "--compare-env", "GOMP_SPINCOUNT"]) != 0
+    err = capsys.readouterr()
+    assert "--compare-env wants NAME=VALUE" in err.out + err.err and "'GOMP_SPINCOUNT'" in err.out + err.err

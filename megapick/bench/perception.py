@@ -56,6 +56,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--one-core", action="store_true", help="fit the poses in this process only (default: with a worker process)"
     )
     parser.add_argument("--out", type=Path, default=Path("runs/bench-perception"), help="folder of the confusion image")
+    parser.add_argument(
+        "--compare-env",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="time the step only, in two processes, this environment and this one with NAME=VALUE (repeatable), "
+        "frame by frame in turn",
+    )
 
 
 SQUARE_CLASSES = ("X1-Y1-Z2", "X2-Y2-Z2")  # on an x side or a y end they look the same
@@ -318,6 +326,8 @@ def run(args: argparse.Namespace) -> int:
         raise MegapickError(f"--frames must be at least 1, got {args.frames}")
     if args.seed in TRAIN_SEEDS:
         console.print(f"[yellow]warning:[/] seed {args.seed} was used for training; the figures are not held-out")
+    if args.compare_env:
+        return _run_compare(args)
     classifier = False if args.no_classifier else args.classifier
     segmenter = False if args.no_segmenter else args.segmenter
     r = benchmark(
@@ -372,6 +382,40 @@ def run(args: argparse.Namespace) -> int:
     )
     if "confusion_image" in r:
         console.print(f"confusion matrix: {r['confusion_image']}")
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(r, indent=1))
+        console.print(f"wrote {args.json}")
+    return 0
+
+
+def _run_compare(args: argparse.Namespace) -> int:
+    """``--compare-env``: the perception step's timing in two environments, frames interleaved."""
+    from megapick.bench.env_compare import compare, parse_overrides
+    from megapick.console import console, print_table, progress
+
+    overrides = parse_overrides(args.compare_env)
+    with progress(auto_refresh=False) as bar:
+        task = bar.add_task("perception, two processes in turn", total=args.frames)
+
+        def step() -> None:
+            bar.advance(task)
+            bar.refresh()
+
+        r = compare(args.frames, args.seed, overrides, two_cores=not args.one_core, on_frame=step)
+    names = [k for k, v in r.items() if isinstance(v, dict) and "latency_median_ms" in v]
+    rows = [
+        (label, *(r[n][key] for n in names))
+        for label, key in (
+            ("latency median (ms)", "latency_median_ms"),
+            ("latency p95 (ms)", "latency_p95_ms"),
+            ("  detector, median (ms)", "detect_median_ms"),
+            ("  crop segmenter, median (ms)", "segment_median_ms"),
+            ("  crop classifier, median (ms)", "classify_median_ms"),
+            ("  pose fit, median (ms)", "pose_median_ms"),
+        )
+    ]
+    print_table(f"perception timing: {args.frames} frames of seed {args.seed}, in turn", ["", *names], rows)
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(r, indent=1))
