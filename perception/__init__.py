@@ -7,9 +7,10 @@ Importing it before torch sets ``GOMP_SPINCOUNT=20000`` (unless ``GOMP_SPINCOUNT
 ``OMP_WAIT_POLICY`` is already set): torch's OpenMP threads (libgomp) otherwise spin for 300,000 rounds
 after every parallel region before they sleep, several milliseconds of a core after each network
 layer, which the pose worker process (:mod:`perception.worker`) and OpenCV need on a two-core
-machine. Measured on this machine (each frame run by both settings in turn, two processes, four
-comparisons of 80 frames on seeds 4242 and 9001): the perception step's median 3-10 % lower (84 -> 76,
-75 -> 72, 84 -> 82, 73 -> 69 ms), from the pose part; the networks were not slower.
+machine. Measured on this machine with ``megapick bench perception --frames 80 --seed S --compare-env
+GOMP_SPINCOUNT=300000`` (each frame run by both settings in turn, two processes): the perception step's
+median 84.5 -> 77.6 ms (seed 4242) and 72.0 -> 67.9 ms (9001), from the pose part; the networks were not
+slower (docs/perception.md).
 """
 
 import os
