@@ -382,17 +382,14 @@ def run(args: argparse.Namespace) -> int:
     )
     if "confusion_image" in r:
         console.print(f"confusion matrix: {r['confusion_image']}")
-    if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(r, indent=1))
-        console.print(f"wrote {args.json}")
+    _write_json(args.json, r)
     return 0
 
 
 def _run_compare(args: argparse.Namespace) -> int:
     """``--compare-env``: the perception step's timing in two environments, frames interleaved."""
     from megapick.bench.env_compare import compare, parse_overrides
-    from megapick.console import console, print_table, progress
+    from megapick.console import print_table, progress
 
     overrides = parse_overrides(args.compare_env)
     with progress(auto_refresh=False) as bar:
@@ -416,8 +413,15 @@ def _run_compare(args: argparse.Namespace) -> int:
         )
     ]
     print_table(f"perception timing: {args.frames} frames of seed {args.seed}, in turn", ["", *names], rows)
-    if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(r, indent=1))
-        console.print(f"wrote {args.json}")
+    _write_json(args.json, r)
     return 0
+
+
+def _write_json(path: Path | None, r: dict[str, Any]) -> None:
+    """The figures as JSON in ``path`` (its folder made), if one was given."""
+    from megapick.console import console
+
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(r, indent=1))
+        console.print(f"wrote {path}")
