@@ -1237,9 +1237,10 @@ class PoseEstimator:
                     pieces.append(v)
             yaw0 = long_yaw - (math.pi / 2 if shape.footprint[0] < shape.footprint[1] else 0.0)
             fl, fs = max(shape.footprint), min(shape.footprint)
+            square = footprint_period(shape.footprint) < math.pi
             if warm:
                 starts = [yaw0]
-            elif footprint_period(shape.footprint) < math.pi:
+            elif square:
                 starts = [yaw0, yaw0 + math.pi / 4]
             elif fl / fs < 1.4:
                 starts = [yaw0, yaw0 + math.pi / 2]
@@ -1250,10 +1251,13 @@ class PoseEstimator:
             has_up = up_dir is not None and float(np.linalg.norm(up_dir)) > 1e-3
             n_base = len(starts)
             asym = _asymmetric(pieces)
-            if asym or (shape.off_centre and has_up):
+            if asym and square:
+                # an asymmetric model on a square footprint (a 2x2 fillet): every quarter turn is another pose
+                starts = [a + k * math.pi / 2 for k in range(4) for a in starts]
+            elif asym or (shape.off_centre and has_up):
                 starts += [a + math.pi for a in starts]
             P = np.array([[xy0[0], xy0[1], a] for a in starts])
-            if len(P) > n_base and has_up and float(np.linalg.norm(up_dir)) >= self.config.stud_confident:
+            if len(P) == 2 * n_base and has_up and float(np.linalg.norm(up_dir)) >= self.config.stud_confident:
                 # a confident stud direction decides between each start and its half turn
                 ch = self._stud_charge(shape, P, up_dir, cam, table_z)
                 keep = [i if ch[i] <= ch[i + n_base] else i + n_base for i in range(n_base)]

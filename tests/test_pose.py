@@ -477,3 +477,36 @@ def test_a_block_in_front_counts_as_an_occluder(monkeypatch: pytest.MonkeyPatch)
     r = results[0.02]["X1-Y4-Z1"]
     assert np.linalg.norm(r.center[:2] - [0.60, 0.50]) < 0.005, r.center
     assert "X1-Y4-Z1" not in results[0.0] and "X1-Y2-Z1" in results[0.0], sorted(results[0.0])
+
+
+@pytest.mark.parametrize("turn", [0, 1, 2, 3])
+def test_an_asymmetric_square_block_is_fitted_from_every_quarter_turn(turn: int) -> None:
+    """A square block with its studs on one half (a 2x2 fillet) looks different after every quarter
+    turn. Whichever way the measured (square, so arbitrary) long axis points, the fit starts from all
+    four turns and ends on the right one (within 10 deg; on this rasterised mask the silhouette's best
+    yaw is 5 deg off). Without the quarter-turn starts, turns 1 and 3 end a quarter turn off."""
+    import cv2
+
+    from perception.pose import PoseConfig, RestShape
+
+    body = np.array([[sx * 0.0315, sy * 0.0315, z] for sx in (-1, 1) for sy in (-1, 1) for z in (0.0, 0.0375)])
+    studs = np.array([[sx * 0.028, y, z] for sx in (-1, 1) for y in (0.002, 0.028) for z in (0.0375, 0.057)])
+    shape = RestShape("upright", (0.063, 0.063), 0.057, (0.0, 0.0, 0.0), (body, studs))
+    est = PoseEstimator({"X2-Y2-Z2-FILLET": (shape,)}, PoseConfig(yaw_scan=0))
+    cam = camera()
+    yaw_true, xy = 0.5, np.array([0.5, 0.5])
+    c, s = math.cos(yaw_true), math.sin(yaw_true)
+    mask = np.zeros((cam.height, cam.width), np.uint8)
+    for piece in (body, studs):  # the pixels above the table margin (8 mm), as the fit sees them
+        world = piece[:, :2] @ np.array([[c, s], [-s, c]]) + xy
+        uv, _ = cam.project(np.column_stack([world, np.maximum(piece[:, 2], 0.008) + TABLE_Z]))
+        cv2.fillConvexPoly(mask, cv2.convexHull(np.round(uv * 16).astype(np.int32)), 1, shift=4)
+    vv, uu = np.nonzero(mask)
+    u0, v0, u1, v1 = uu.min() - 6, vv.min() - 6, uu.max() + 7, vv.max() + 7
+    win = mask[v0:v1, u0:u1].astype(bool)
+    long_yaw = yaw_true + turn * math.pi / 2 + math.radians(1.0)  # the measured axis: any of four
+    _, fxy, fyaw, iou, _ = est._refine(
+        win, np.zeros_like(win), (u0, v0), xy, long_yaw, [shape], cam, TABLE_Z
+    )  # fmt: skip
+    assert math.degrees(yaw_error(fyaw, yaw_true, 2 * math.pi)) < 10.0, (turn, math.degrees(fyaw))
+    assert np.linalg.norm(fxy - xy) < 0.002 and iou > 0.85
