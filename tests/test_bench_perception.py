@@ -86,3 +86,30 @@ def test_compare_env_times_two_processes_in_turn(tmp_path: Path, capsys: pytest.
     assert main(["bench", "perception", "--frames", "2", "--compare-env", "GOMP_SPINCOUNT"]) != 0
     err = capsys.readouterr()
     assert "--compare-env wants NAME=VALUE" in err.out + err.err and "'GOMP_SPINCOUNT'" in err.out + err.err
+
+
+def test_yaw_error_is_modulo_the_class_symmetry() -> None:
+    """The benchmark's yaw error: a half turn is no error for a plain 1x2 but a full one for a chamfer, a
+    quarter turn none for a plain 2x2 but one for a 2x2 fillet; a mirrored lying block (the other x side)
+    is the same pose for a plain block and a half turn off for a chamfer."""
+    import math
+
+    import numpy as np
+
+    from megapick.bench.perception import pose_yaw_error
+
+    deg = math.degrees
+    assert deg(pose_yaw_error("X1-Y2-Z2", "upright", 0.3, "upright", 0.3 + math.pi)) == pytest.approx(0.0, abs=1e-6)
+    assert deg(pose_yaw_error("X1-Y2-Z2-CHAMFER", "upright", 0.3, "upright", 0.3 + math.pi)) == pytest.approx(180.0)
+    assert deg(pose_yaw_error("X2-Y2-Z2", "upright", 0.0, "upright", math.pi / 2 + 0.01)) == pytest.approx(
+        0.573, abs=1e-3
+    )
+    assert deg(pose_yaw_error("X2-Y2-Z2-FILLET", "upright", 0.0, "upright", math.pi / 2)) == pytest.approx(90.0)
+    assert deg(pose_yaw_error("X1-Y3-Z2", "upright", -3.0, "upright", -3.0 + 0.02)) == pytest.approx(1.146, abs=1e-3)
+    yaws = np.radians(np.arange(0.0, 360.0, 0.5))
+    mirrored = {
+        c: min(pose_yaw_error(c, "side_x_pos", 0.0, "side_x_neg", b) for b in yaws)
+        for c in ("X1-Y2-Z2", "X1-Y2-Z2-CHAMFER")
+    }
+    assert deg(mirrored["X1-Y2-Z2"]) == pytest.approx(0.0, abs=0.3)
+    assert deg(mirrored["X1-Y2-Z2-CHAMFER"]) == pytest.approx(180.0, abs=0.3)

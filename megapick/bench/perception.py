@@ -6,8 +6,9 @@ estimates are matched to the ground truth by box IoU >= 0.5.
 
 Reported: mAP@0.5 (heavily occluded instances neither count as misses nor as false positives),
 per-class precision/recall and a confusion matrix (image), class accuracy of matched blocks (upright
-and any pose), position error (footprint centre on the table, horizontal), yaw error (modulo the
-footprint's symmetry: pi, or pi/2 for a square), resting-face accuracy (upright / upside down /
+and any pose), position error (footprint centre on the table, horizontal), yaw error (of the whole
+rotation, modulo the class's symmetry: pi, pi/2 for a square plain block, none for a chamfer or fillet;
+of blocks with the right class and face), resting-face accuracy (upright / upside down /
 on an x side / on a y end; the sign of a side is not distinguished), and the wall time of
 ``perceive`` per frame (detection, segmentation, classification and pose for all blocks; rendering not
 counted), with its parts. Perception runs with the table top as its workspace, as in a scenario.
@@ -84,20 +85,31 @@ def face_key(resting: str, cls: str = "") -> str:
     return "side" if cls in SQUARE_CLASSES else resting[:6]
 
 
-def _period(footprint: Sequence[float]) -> float:
-    return math.pi / 2 if abs(footprint[0] - footprint[1]) < 0.004 else math.pi
+def _rot_z(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def _yaw_err(a: float, b: float, period: float) -> float:
-    d = (a - b) % period
-    return min(d, period - d)
+def pose_yaw_error(cls_name: str, resting_est: str, yaw_est: float, resting_true: str, yaw_true: float) -> float:
+    """Angle (rad) of the rotation between an estimated and the true pose of a block, modulo the class's
+    symmetry about its own z axis (a half turn, a quarter turn for a square plain block, none for a
+    chamfer or fillet): ``min_k angle(R_est Rz(k period) R_true^T)`` with ``R = Rz(yaw) @ resting
+    rotation``. For the same resting pose it is the yaw error modulo the class's symmetry; a fillet
+    turned the wrong way round counts, and so does a lying block mirrored (on the other side), which
+    ``face_key`` does not tell apart.
+    """
+    from megapick.catalog import CATALOG
+    from megapick.grasps import yaw_symmetry
 
-
-def footprint_yaw_error(yaw_est: float, fp_est: Sequence[float], yaw_true: float, fp_true: Sequence[float]) -> float:
-    """Angle (rad) between the long sides of two footprints, modulo the true footprint's symmetry."""
-    a = yaw_est + (math.pi / 2 if fp_est[0] < fp_est[1] else 0.0)
-    b = yaw_true + (math.pi / 2 if fp_true[0] < fp_true[1] else 0.0)
-    return _yaw_err(a, b, _period(fp_true))
+    cls = CATALOG[cls_name]
+    period = yaw_symmetry(cls)
+    R_est = _rot_z(yaw_est) @ np.asarray(cls.resting_pose(resting_est).rotation, dtype=float)
+    R_true = _rot_z(yaw_true) @ np.asarray(cls.resting_pose(resting_true).rotation, dtype=float)
+    best = math.pi
+    for k in range(round(2 * math.pi / period)):
+        M = R_est @ _rot_z(k * period) @ R_true.T
+        best = min(best, math.acos(float(np.clip((np.trace(M) - 1.0) / 2.0, -1.0, 1.0))))
+    return best
 
 
 def evaluate_files(detector: Any, files: Sequence[Path]) -> dict[str, Any]:
@@ -176,7 +188,6 @@ def benchmark(
         two_cores=two_cores,
     )
     classes = bp.detector.config.classes
-    shapes = {n: {s.name: s for s in v} for n, v in bp.pose.class_shapes.items()}
     stats = MatchStats(classes)
     seg_s, pose_s, worker_fits = [], [], []
     lat, cpu, det_s, cls_s, pos_err, yaw_err, face_ok = [], [], [], [], [], [], []
@@ -233,9 +244,7 @@ def benchmark(
                 face_ok.append(same_face)
                 pos_err.append(float(np.linalg.norm(np.asarray(e.center[:2]) - np.asarray(g.center[:2]))))
                 if ok and same_face:
-                    fp_true = shapes[g.cls][g.resting].footprint
-                    fp_est = shapes[e.cls][e.resting].footprint
-                    yaw_err.append(math.degrees(footprint_yaw_error(e.yaw, fp_est, g.yaw, fp_true)))
+                    yaw_err.append(math.degrees(pose_yaw_error(g.cls, e.resting, e.yaw, g.resting, g.yaw)))
             bar.advance(task)
             bar.refresh()
     conf = stats.confusion
@@ -275,6 +284,8 @@ def benchmark(
         "load_average": round(_load(), 2),
         "position_error_max_m": round(float(np.max(pos_err)), 5) if pos_err else None,
         "yaw_error_p95_deg": round(float(np.percentile(yaw_err, 95)), 3) if yaw_err else None,
+        # turned the wrong way (a fillet's quarter or half turn, a lying block mirrored) or badly off
+        "yaw_error_over_20deg_fraction": round(float(np.mean(np.asarray(yaw_err) > 20.0)), 4) if yaw_err else None,
         "recall": round(float(conf[:, :-1].sum() / max(int(conf.sum()), 1)), 4),
         "instances": int(conf.sum()),
         "per_class": {k: {"precision": round(p, 4), "recall": round(r, 4)} for k, (p, r) in pr.items()},
@@ -354,6 +365,7 @@ def run(args: argparse.Namespace) -> int:
             ("position error max (m)", r["position_error_max_m"], ""),
             ("yaw error median (deg)", r["yaw_error_median_deg"], "<= 2"),
             ("yaw error p95 (deg)", r["yaw_error_p95_deg"], ""),
+            ("yaw error over 20 deg (share)", r["yaw_error_over_20deg_fraction"], ""),
             ("resting face accuracy", r["face_accuracy"], ">= 0.98"),
             ("latency median (ms)", r["latency_median_ms"], "<= 100"),
             ("latency p95 (ms)", r["latency_p95_ms"], ""),
