@@ -122,6 +122,12 @@ class BlockPerception:
         two_cores: fit the detections' poses in the calling process and one worker process side by side
             (:mod:`perception.worker`; a frame that arrives before the worker is ready is not shared);
             False fits them all in the calling process. The results are the same.
+        min_fit_iou: a block whose fitted model's silhouette overlaps its pixels by less is not reported
+            (a gripper finger hovering over the table was fitted as a lying 1x4 at 0.38-0.59; on 400 tuning
+            frames no block that was there fitted below 0.74).
+        overlap_fraction: a weak detection confirmed by its fit is dropped when this much of its model's
+            footprint lies on the footprint of a block reported on the detector's word (part of that
+            block, fitted again as a smaller one: two blocks on the table cannot share it).
 
     Raises:
         PerceptionError: missing/corrupt weights (names the path), ``class_dims`` that do not cover
@@ -145,6 +151,8 @@ class BlockPerception:
         mask_boxes: bool = True,
         workspace: tuple[tuple[float, float], tuple[float, float]] | None = None,
         two_cores: bool = True,
+        min_fit_iou: float = 0.6,
+        overlap_fraction: float = 0.25,
     ) -> None:
         from perception.classifier import CROP_FIELDS, BlockClassifier
         from perception.detector import Detector
@@ -169,6 +177,12 @@ class BlockPerception:
             raise PerceptionError(f"blend must be in [0, 1], got {blend}")
         self.blend = float(blend)
         self.mask_boxes = bool(mask_boxes)
+        if not 0.0 <= min_fit_iou <= 1.0 or not 0.0 < overlap_fraction <= 1.0:
+            raise PerceptionError(
+                f"need 0 <= min_fit_iou <= 1 and 0 < overlap_fraction <= 1, got {min_fit_iou} and {overlap_fraction}"
+            )
+        self.min_fit_iou = float(min_fit_iou)
+        self.overlap_fraction = float(overlap_fraction)
         self.workspace = None
         if workspace is not None:
             try:
@@ -266,8 +280,12 @@ class BlockPerception:
             )
             tasks.append(task)
         fitted = self.fits.map(tasks)
-        results = self.pose.merge(fitted[: len(strong)])
-        confirmed = [r for r in fitted[len(strong) :] if r.ok]
+        # a fit too poor to be a block is dropped before the merge (it must not hide a better duplicate)
+        refine = self.pose.config.refine
+        fitted = [r if not (refine and r.ok and r.iou < self.min_fit_iou) else None for r in fitted]
+        results = self.pose.merge([r for r in fitted[: len(strong)] if r is not None])
+        confirmed = [r for r in fitted[len(strong) :] if r is not None and r.ok]
+        confirmed = [r for r in confirmed if not self.pose.overlapped(r, results, self.overlap_fraction)]
         if confirmed:
             results = self.pose.merge(results + confirmed)
         t2 = time.perf_counter()

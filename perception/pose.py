@@ -1332,6 +1332,27 @@ class PoseEstimator:
         charge[ok] = self.config.stud_nats * self.config.iou_scale * min(conf, 1.0) * (1.0 - cos) / 2
         return charge
 
+    def footprint_polygon(self, r: PoseResult) -> np.ndarray:
+        """(4, 2) corners (world xy, m) of the footprint of a result's fitted model on the table."""
+        shape = next(s for s in self.class_shapes[r.cls] if s.name == r.resting)
+        fx, fy = shape.footprint
+        c, s = math.cos(r.yaw), math.sin(r.yaw)
+        local = np.array([[-fx, -fy], [fx, -fy], [fx, fy], [-fx, fy]]) / 2
+        return local @ np.array([[c, s], [-s, c]]) + np.asarray(r.center[:2], dtype=float)
+
+    def overlapped(self, r: PoseResult, others: Sequence[PoseResult], fraction: float) -> bool:
+        """Whether at least ``fraction`` of the footprint of ``r`` lies under the footprint of one of
+        ``others`` (two blocks on the table cannot share it; touching ones overlap by the fits' errors)."""
+        mine = (1000.0 * self.footprint_polygon(r)).astype(np.float32)  # mm
+        area = float(cv2.contourArea(mine))
+        for o in others:
+            if o is r or not o.ok:
+                continue
+            inter, _ = cv2.intersectConvexConvex(mine, (1000.0 * self.footprint_polygon(o)).astype(np.float32))
+            if inter >= fraction * area:
+                return True
+        return False
+
     def merge(self, results: list[PoseResult]) -> list[PoseResult]:
         """Estimates of the same block (centres closer than ``merge_fraction`` of the smaller footprint
         side) reduced to the highest-scoring one; failed results are kept at the end."""

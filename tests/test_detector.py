@@ -212,6 +212,35 @@ def test_empty_table_gives_no_detections(perception_and_frames) -> None:
     assert all(not (x0 <= e.center[0] <= x1 and y0 <= e.center[1] <= y1) for e in off)
 
 
+@needs_weights
+@pytest.mark.slow
+def test_a_block_that_fits_poorly_is_not_reported(perception_and_frames, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A fit whose silhouette overlaps its pixels by less than ``min_fit_iou`` (a gripper finger hovering
+    over the table was read as a lying 1x4, fit IoU 0.4-0.6) is not reported; with the floor at 0 it is."""
+    import dataclasses
+
+    bp, frames, _ = perception_and_frames
+    s = frames[0]
+    real_map = bp.fits.map
+    first = []
+
+    def poor_first(tasks):
+        out = real_map(tasks)
+        first.append(out[0])
+        return [dataclasses.replace(out[0], iou=0.5), *out[1:]]
+
+    monkeypatch.setattr(bp.fits, "map", poor_first)
+    dropped = bp.perceive(s.rgb, s.depth, s.camera, s.table_z)
+    monkeypatch.setattr(bp, "min_fit_iou", 0.0)
+    kept = bp.perceive(s.rgb, s.depth, s.camera, s.table_z)
+    assert first[0].ok and first[0].iou > 0.8
+
+    def near(est):
+        return [e for e in est if np.linalg.norm(e.center[:2] - first[0].center[:2]) < 0.01]
+
+    assert len(near(kept)) == 1 and near(dropped) == [] and len(dropped) == len(kept) - 1
+
+
 def test_block_perception_bad_weights(tmp_path: Path) -> None:
     with pytest.raises(PerceptionError, match="missing.pt"):
         BlockPerception({"X1-Y1-Z2": (0.031, 0.031, 0.057)}, tmp_path / "missing.pt")

@@ -510,3 +510,26 @@ def test_an_asymmetric_square_block_is_fitted_from_every_quarter_turn(turn: int)
     )  # fmt: skip
     assert math.degrees(yaw_error(fyaw, yaw_true, 2 * math.pi)) < 10.0, (turn, math.degrees(fyaw))
     assert np.linalg.norm(fxy - xy) < 0.002 and iou > 0.85
+
+
+def test_a_footprint_lying_on_another_is_overlapped(estimator: PoseEstimator) -> None:
+    """Two blocks on the table cannot share it: a 1x2 fitted inside a 1x4's footprint is overlapped by it;
+    a 1x2 touching it side by side (2 mm into it, a fit's error) is not, nor one far away."""
+    from perception.pose import PoseResult, PoseStatus
+
+    def result(cls: str, x: float, y: float, yaw: float) -> PoseResult:
+        return PoseResult(PoseStatus.OK, cls, cls, 0.9, center=np.array([x, y, TABLE_Z]), yaw=yaw, resting="upright")
+
+    long = result("X1-Y4-Z2", 0.5, 0.5, 0.3)
+    c, s = math.cos(0.3), math.sin(0.3)
+    inside = result("X1-Y2-Z2", 0.5 + 0.03 * -s, 0.5 + 0.03 * c, 0.3)  # along the 1x4's long (y) axis
+    beside = result("X1-Y2-Z2", 0.5 + 0.029 * c, 0.5 + 0.029 * s, 0.3)  # 31 mm wide each: 2 mm overlap
+    far = result("X1-Y2-Z2", 0.8, 0.2, 0.0)
+    assert estimator.overlapped(inside, [long], 0.25)
+    assert not estimator.overlapped(beside, [long], 0.25)
+    assert not estimator.overlapped(far, [long], 0.25)
+    assert not estimator.overlapped(long, [long], 0.25)  # a result does not overlap itself
+    poly = estimator.footprint_polygon(long)
+    assert np.allclose(np.linalg.norm(poly[1] - poly[0]), 0.031) and np.allclose(
+        np.linalg.norm(poly[2] - poly[1]), 0.127
+    )
