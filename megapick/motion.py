@@ -673,6 +673,18 @@ class MotionPlanner:
         return segs, MotionStatus.OK, ""
 
     # --- the plan --------------------------------------------------------------------------------
+    def under_the_arm(
+        self, q: np.ndarray, blocks: Sequence[DetectedBlock], opening: float = 0.075
+    ) -> list[DetectedBlock]:
+        """The blocks whose (unpadded) boxes the arm occupies at ``q`` with its fingers at ``opening``:
+        where the arm is, no block is, so a detection there is the arm itself (a finger of the gripper
+        hovering over the table was read as a block)."""
+        if not blocks:
+            return []
+        pairs = Scene((), blocks, self.models, 0.0, 0.0).checker(opening).colliding_pairs(np.asarray(q, dtype=float))
+        hit = {int(n[len("block") :].split("_", 1)[0]) for pair in pairs for n in pair if n.startswith("block")}
+        return [b for i, b in enumerate(blocks) if i in hit]
+
     def plan(
         self,
         q_start: np.ndarray,

@@ -30,6 +30,7 @@ from megapick.kpi import BlockRecord, RunRecord
 from megapick.motion import MotionConfig, MotionPlan, MotionPlanner, MotionStatus
 from megapick.planners import get_planner
 from megapick.sensing import DetectedBlock, Perception
+from megapick.tasks import obstacles_with_memory
 
 log = logging.getLogger(__name__)
 
@@ -201,6 +202,8 @@ class _Run:
         }
         self.done: set[str] = set()
         self.final: dict[str, tuple[np.ndarray, float]] = {}  # id -> (target, target yaw)
+        # with the detector: the blocks put down and verified, where they were put (obstacles; see _obstacles)
+        self.put_down: list[DetectedBlock] = []
         self.failed: dict[str, str] = {}
         self.extras: dict[str, Any] = {"false_detections": 0, "video": None}
 
@@ -228,6 +231,12 @@ class _Run:
         n_tasks = 0
         while n_tasks < self.config.max_tasks * max(1, len(self.records)):
             sensed = self.sensing.detect()
+            if self.perception_mode == "detector":
+                arm = self.motion.under_the_arm(self.cell.arm_state()[0], sensed.blocks)
+                if arm:
+                    log.info("dropped %d detection(s) where the arm is: %s", len(arm), [b.key for b in arm])
+                    self.extras["arm_detections"] = self.extras.get("arm_detections", 0) + len(arm)
+                    sensed.blocks = [b for b in sensed.blocks if all(b is not a for a in arm)]
             for b in sensed.blocks:
                 if b.source_id in self.records and b.source_id not in self.done and b.source_id not in self.failed:
                     rec = self.records[b.source_id]
@@ -258,11 +267,23 @@ class _Run:
             rec.target_position = tuple(float(v) for v in task.target_position)
             rec.target_yaw = float(task.target_yaw)
             self._emit(bid, rec.cls, "perceive", f"{sensed.wall_s * 1000:.1f} ms")
-            others = [b for b in sensed.blocks if b is not block]
+            others = self._obstacles(sensed.blocks, block)
             attempt = self._attempt(bid, block, others, task)
             if attempt.ok:
                 self.done.add(bid)
                 self.final[bid] = (np.asarray(task.target_position, dtype=float), float(task.target_yaw))
+                if self.perception_mode == "detector":
+                    self.put_down.append(
+                        DetectedBlock(
+                            None,
+                            block.cls,
+                            self.final[bid][0].copy(),
+                            self.final[bid][1],
+                            "upright",
+                            1.0,
+                            source_id=bid,
+                        )
+                    )
                 meas = self.executor.measure_placement(
                     bid, task.target_position, task.target_yaw, yaw_symmetry(CATALOG[rec.cls])
                 )
@@ -278,6 +299,16 @@ class _Run:
             self.extras.setdefault("retry_reasons", {}).setdefault(bid, []).append(attempt.reason)
             self._emit(bid, rec.cls, "retry", attempt.reason)
             log.info("block %s: retry %d after: %s", bid, rec.retries, attempt.reason)
+
+    def _obstacles(self, detected: list[DetectedBlock], block: DetectedBlock) -> list[DetectedBlock]:
+        """The blocks the motion for ``block`` must avoid. With the detector, the blocks put down so far
+        are taken where the robot put them, and a detection lying on one of them is dropped: right after
+        a place the frame is taken with the gripper over the target area, and it hides the targets' blocks
+        or is seen as one (a finger was once read as a lying 1x4, a twin-fillet beside it as upside down
+        and 24 mm off, and the next place was refused for colliding with them)."""
+        if self.perception_mode != "detector":
+            return [b for b in detected if b is not block]
+        return obstacles_with_memory(detected, block, self.put_down)
 
     def _attempt(self, bid: str, block: DetectedBlock, others: list[DetectedBlock], task: Any) -> _Attempt:
         rec = self.records[bid]

@@ -202,6 +202,18 @@ class Footprint:
                     return False
         return True
 
+    def area(self) -> float:
+        return self.sx * self.sy
+
+    def overlap_area(self, other: Footprint) -> float:
+        """Area (m^2) the two rectangles share."""
+        import cv2
+
+        a = (1000.0 * self.corners()).astype(np.float32)  # mm: OpenCV's float polygons
+        b = (1000.0 * other.corners()).astype(np.float32)
+        inter, _ = cv2.intersectConvexConvex(a, b)
+        return float(inter) * 1e-6
+
     def inside_box(self, lower: Sequence[float], upper: Sequence[float], margin: float = 0.0) -> bool:
         """Whether the rectangle grown by ``margin`` lies inside the axis-aligned box ``lower``..``upper`` (x, y)."""
         c = self.corners(margin)
@@ -265,6 +277,38 @@ def stack_pitch(lower: BlockClass, upper: BlockClass | None = None) -> float:
 
 def _dist(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.hypot(a[0] - b[0], a[1] - b[1]))
+
+
+def block_footprint(block: Any, catalog: Mapping[str, BlockClass] = CATALOG) -> Footprint:
+    """The table footprint of a detected (``DetectedBlock``-like) block."""
+    p = np.asarray(block.position, dtype=float)
+    return _footprint(catalog.get(block.cls), p[0], p[1], float(block.yaw), getattr(block, "resting", "upright"))
+
+
+def obstacles_with_memory(
+    detected: Sequence[Any], moving: Any, put_down: Sequence[Any], overlap: float = 0.25
+) -> list[Any]:
+    """The blocks a motion must avoid: the blocks put down earlier in the run where they were put, and the
+    other detections but those lying on a put-down block's footprint (at least ``overlap`` of their own
+    footprint's area: that block seen badly, or something above it, as the gripper hovering there right
+    after a place).
+
+    Args:
+        detected: a fresh frame's detections (``DetectedBlock``-like).
+        moving: the detection being moved (left out).
+        put_down: the blocks put down and verified so far, at the poses they were put at.
+        overlap: see above.
+    """
+    marks = [block_footprint(b) for b in put_down]
+    out = []
+    for b in detected:
+        if b is moving:
+            continue
+        fp = block_footprint(b)
+        if any(fp.overlap_area(m) >= overlap * fp.area() for m in marks):
+            continue
+        out.append(b)
+    return out + list(put_down)
 
 
 def tour_length(start: Sequence[float], picks: np.ndarray, places: np.ndarray, order: Sequence[int]) -> float:

@@ -168,3 +168,29 @@ def test_near_line_fallback_stays_on_the_line() -> None:
     # a goal 40 cm away along a curve: the interpolated tool leaves the line, so no fallback
     T_far = pose(top_down_rotation(0.3), [0.2, 0.70, 0.95])
     assert mp._near_line(r.q, T_far) is None
+
+
+def test_a_detection_where_the_arm_is_is_the_arm() -> None:
+    """A block box that the arm's fingers occupy (a finger read as a block) is found by under_the_arm; a
+    block on the table beside the tool or under it, one far away, and one between the open fingers are not."""
+    import math
+
+    from megapick.grasps import pose, top_down_rotation
+    from megapick.motion import MotionPlanner
+    from megapick.sensing import DetectedBlock
+    from megapick.workcell import STATIC_BOXES, TABLE_TOP_Z
+
+    sc = one_block("X1-Y2-Z2")
+    mp = MotionPlanner(get_planner("rrtconnect"), sc.robot, STATIC_BOXES)
+    T = pose(top_down_rotation(0.0), [0.6, 0.5, TABLE_TOP_Z + 0.12])  # the tool 12 cm above the table
+    r = mp.ik.solve(T, q_current=mp.robot.home)
+    assert r.ok
+    tcp = mp.robot.fk(r.q)[:3, 3]
+    # a 1x4 across the open fingers, around their tips; along them it fits between the fingers (it could be held)
+    ghost = DetectedBlock(None, "X1-Y4-Z2", np.array([tcp[0], tcp[1], tcp[2] - 0.03]), math.pi / 2)
+    between = DetectedBlock(None, "X1-Y4-Z2", np.array([tcp[0], tcp[1], tcp[2] - 0.03]), 0.0)
+    beside = DetectedBlock(None, "X1-Y2-Z2", np.array([tcp[0] + 0.12, tcp[1], TABLE_TOP_Z]), 0.0)
+    below = DetectedBlock(None, "X1-Y2-Z2", np.array([tcp[0], tcp[1], TABLE_TOP_Z]), 0.0)  # 12 cm under the tool
+    far = DetectedBlock(None, "X2-Y2-Z2", np.array([0.2, 0.3, TABLE_TOP_Z]), 0.4)
+    assert mp.under_the_arm(r.q, [beside, ghost, below, far, between]) == [ghost]
+    assert mp.under_the_arm(r.q, []) == []

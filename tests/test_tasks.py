@@ -308,3 +308,24 @@ def test_shaped_tops_are_not_stacked_by_default():
         if kind is TargetKind.SLOT:
             assert "fillet top" in t2.reason
             _check_slot(tp, t2, "X1-Y3-Z2-FILLET")
+
+
+def test_obstacles_take_put_down_blocks_where_they_were_put() -> None:
+    """A detection lying on a put-down block's footprint (that block seen badly with the gripper over it)
+    is replaced by the block where it was put; a neighbour touching it, and a block elsewhere, stay; the
+    block being moved is left out."""
+    from megapick.tasks import obstacles_with_memory
+
+    put = Det(None, "X1-Y2-Z2-TWINFILLET", np.array([0.947, 0.708, TABLE_TOP_Z]), math.pi / 2, source_id="tf")
+    misread = Det(None, "X1-Y2-Z2-TWINFILLET", np.array([0.924, 0.721, TABLE_TOP_Z]), 1.66, "upside_down")
+    # 31 mm wide across y at yaw pi/2: a neighbour 29 mm away in y overlaps it by 2 mm
+    touching = Det(None, "X1-Y1-Z2", np.array([0.947, 0.708 + 0.031, TABLE_TOP_Z]), 0.0)
+    elsewhere = Det(None, "X2-Y2-Z2", np.array([0.4, 0.4, TABLE_TOP_Z]), 0.2)
+    moving = Det(None, "X1-Y3-Z2", np.array([0.6, 0.3, TABLE_TOP_Z]), 0.0)
+    out = obstacles_with_memory([misread, touching, elsewhere, moving], moving, [put])
+    assert out == [touching, elsewhere, put]
+    # nothing put down yet: every other detection is an obstacle, the misread one too
+    assert obstacles_with_memory([misread, touching, moving], moving, []) == [misread, touching]
+    # a detection that only grazes the put-down block (under a quarter of its own footprint) stays
+    graze = Det(None, "X1-Y2-Z2", np.array([0.947 + 0.052, 0.708, TABLE_TOP_Z]), math.pi / 2)  # 11 of 63 mm
+    assert graze in obstacles_with_memory([graze], moving, [put])
