@@ -85,11 +85,6 @@ def face_key(resting: str, cls: str = "") -> str:
     return "side" if cls in SQUARE_CLASSES else resting[:6]
 
 
-def _rot_z(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
 def pose_yaw_error(cls_name: str, resting_est: str, yaw_est: float, resting_true: str, yaw_true: float) -> float:
     """Angle (rad) of the rotation between an estimated and the true pose of a block, modulo the class's
     symmetry about its own z axis (a half turn, a quarter turn for a square plain block, none for a
@@ -99,15 +94,15 @@ def pose_yaw_error(cls_name: str, resting_est: str, yaw_est: float, resting_true
     ``face_key`` does not tell apart.
     """
     from megapick.catalog import CATALOG
-    from megapick.grasps import yaw_symmetry
+    from megapick.grasps import rot_z, yaw_symmetry
 
     cls = CATALOG[cls_name]
     period = yaw_symmetry(cls)
-    R_est = _rot_z(yaw_est) @ np.asarray(cls.resting_pose(resting_est).rotation, dtype=float)
-    R_true = _rot_z(yaw_true) @ np.asarray(cls.resting_pose(resting_true).rotation, dtype=float)
+    R_est = rot_z(yaw_est) @ np.asarray(cls.resting_pose(resting_est).rotation, dtype=float)
+    R_true = rot_z(yaw_true) @ np.asarray(cls.resting_pose(resting_true).rotation, dtype=float)
     best = math.pi
     for k in range(round(2 * math.pi / period)):
-        M = R_est @ _rot_z(k * period) @ R_true.T
+        M = R_est @ rot_z(k * period) @ R_true.T
         best = min(best, math.acos(float(np.clip((np.trace(M) - 1.0) / 2.0, -1.0, 1.0))))
     return best
 
