@@ -293,8 +293,20 @@ class Scene:
                 continue
             size = np.asarray(CATALOG[b.cls].size, dtype=float)
             centre = pose(rot_z(b.yaw), b.position) @ pose(np.eye(3), [0.0, 0.0, size[2] / 2])
-            w.add_box(f"block{i}_{b.key}", tuple(size + 2 * self.padding), centre)
+            w.add_box(self.block_name(i), tuple(size + 2 * self.padding), centre)
         return w
+
+    def block_name(self, i: int) -> str:
+        """The collision object's name of ``blocks[i]`` (:meth:`block_index` reads it back)."""
+        return f"block{i}_{self.blocks[i].key}"
+
+    @staticmethod
+    def block_index(name: str) -> int | None:
+        """The index into ``blocks`` of a collision object named by :meth:`block_name`; None for another object."""
+        if not name.startswith("block"):
+            return None
+        head = name[len("block") :].split("_", 1)[0]
+        return int(head) if head.isdigit() else None
 
     def checker(
         self, opening: float, exclude: Sequence[DetectedBlock] = (), held: tuple[str, np.ndarray] | None = None
@@ -682,7 +694,7 @@ class MotionPlanner:
         if not blocks:
             return []
         pairs = Scene((), blocks, self.models, 0.0, 0.0).checker(opening).colliding_pairs(np.asarray(q, dtype=float))
-        hit = {int(n[len("block") :].split("_", 1)[0]) for pair in pairs for n in pair if n.startswith("block")}
+        hit = {Scene.block_index(n) for pair in pairs for n in pair}
         return [b for i, b in enumerate(blocks) if i in hit]
 
     def plan(

@@ -194,3 +194,18 @@ def test_a_detection_where_the_arm_is_is_the_arm() -> None:
     far = DetectedBlock(None, "X2-Y2-Z2", np.array([0.2, 0.3, TABLE_TOP_Z]), 0.4)
     assert mp.under_the_arm(r.q, [beside, ghost, below, far, between]) == [ghost]
     assert mp.under_the_arm(r.q, []) == []
+
+
+def test_scene_block_names_read_back() -> None:
+    """The collision world names each detected block so that its index comes back from a colliding pair;
+    the cell's boxes and the held block are not blocks."""
+    from megapick.motion import Scene
+    from megapick.sensing import DetectedBlock
+    from megapick.workcell import STATIC_BOXES
+
+    blocks = [DetectedBlock(None, c, np.array([0.2 * k, 0.4, 0.87]), 0.0) for k, c in enumerate(["X1-Y2-Z2"] * 12)]
+    scene = Scene(STATIC_BOXES, blocks, None, 0.0, 0.0)
+    for i in (0, 1, 11):
+        assert Scene.block_index(scene.block_name(i)) == i
+    for other in ("table", "held_block", "wall", "blockade", "block_x"):
+        assert Scene.block_index(other) is None
