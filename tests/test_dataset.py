@@ -98,3 +98,28 @@ def test_stud_direction_labels(frames) -> None:
         d2 = np.array(stud_direction(dataclasses.replace(up, resting="side_x_pos", yaw=yaw + np.pi), a.camera))
         assert np.linalg.norm(d1) == pytest.approx(1.0, abs=1e-9)
         assert d1 @ d2 < -0.95, (yaw, d1, d2)
+
+
+def test_training_crops_weight_partly_hidden_boxes(frames, tmp_path: Path) -> None:
+    """`megapick train-classifier --hidden-jitters K`: a box seen less than --hidden-below gets K crops,
+    the others --jitters; instances under --min-visible none; the default (0) gives every box --jitters."""
+    from megapick.catalog import CLASS_NAMES
+    from megapick.commands.train_classifier import _crops
+    from megapick.console import progress
+    from perception.classifier import ClassifierConfig
+
+    a = frames[0]
+    save_sample(a, tmp_path)
+    files = [tmp_path / "000000.json"]
+    seen = sorted(b.visible_fraction for b in a.blocks if b.box is not None and b.visible_fraction >= 0.25)
+    assert len(seen) >= 2
+    below = (seen[0] + seen[-1]) / 2  # some boxes on each side
+    hidden = sum(v < below for v in seen)
+    assert 0 < hidden < len(seen)
+    cfg = ClassifierConfig(classes=tuple(CLASS_NAMES))
+    with progress() as bar:
+        plain = _crops(files, cfg, np.random.default_rng(0), 2, 0.25, bar, "plain")
+        weighted = _crops(files, cfg, np.random.default_rng(0), 2, 0.25, bar, "weighted", 5, below)
+    assert len(plain) == 2 * len(seen)
+    assert len(weighted) == 2 * (len(seen) - hidden) + 5 * hidden
+    assert sorted(np.unique(weighted.classes)) == sorted(np.unique(plain.classes))

@@ -24,13 +24,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rgb-only", action="store_true", help="no height channel (for the RGB vs RGB-D study)")
     parser.add_argument("--jitters", type=int, default=3, help="jittered crops per labelled box")
     parser.add_argument("--min-visible", type=float, default=0.25, help="skip instances seen less than this")
+    parser.add_argument(
+        "--hidden-jitters",
+        type=int,
+        default=0,
+        help="jittered crops per partly hidden box (visible fraction under --hidden-below; 0: --jitters)",
+    )
+    parser.add_argument("--hidden-below", type=float, default=0.75, help="visible fraction of a partly hidden box")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--time-limit", type=float, default=0.0, help="stop training after this many seconds")
     parser.add_argument("--init", type=Path, default=None, help="start from these weights (continue a training)")
 
 
-def _crops(files, config, rng, jitters, min_visible, bar, label):
+def _crops(files, config, rng, jitters, min_visible, bar, label, hidden_jitters=0, hidden_below=0.75):
+    """Crops of the labelled boxes of ``files``: ``jitters`` per box, ``hidden_jitters`` (when > 0) per box
+    whose visible fraction is under ``hidden_below`` (such boxes are where the classifier errs most)."""
     from megapick.dataset import label_edges, load_sample, stud_direction
     from perception.classifier import CropSet, cut_crops
     from perception.detector import height_map
@@ -43,20 +52,28 @@ def _crops(files, config, rng, jitters, min_visible, bar, label):
         keep = [
             b for b in s.blocks if b.box is not None and b.cls in config.classes and b.visible_fraction >= min_visible
         ]
-        if keep:
-            parts.append(
-                cut_crops(
-                    s.rgb,
-                    height_map(s.depth, s.camera, s.table_z),
-                    [label_edges(b.box) for b in keep],
-                    [config.classes.index(b.cls) for b in keep],
-                    [FACE_GROUPS.index(face_group(b.resting)) for b in keep],
-                    config,
-                    rng,
-                    jitters=jitters,
-                    up=[stud_direction(b, s.camera) for b in keep],
+        groups = [(keep, jitters)]
+        if hidden_jitters > 0:
+            groups = [
+                ([b for b in keep if b.visible_fraction >= hidden_below], jitters),
+                ([b for b in keep if b.visible_fraction < hidden_below], hidden_jitters),
+            ]
+        height = height_map(s.depth, s.camera, s.table_z) if keep else None
+        for blocks, n in groups:
+            if blocks:
+                parts.append(
+                    cut_crops(
+                        s.rgb,
+                        height,
+                        [label_edges(b.box) for b in blocks],
+                        [config.classes.index(b.cls) for b in blocks],
+                        [FACE_GROUPS.index(face_group(b.resting)) for b in blocks],
+                        config,
+                        rng,
+                        jitters=n,
+                        up=[stud_direction(b, s.camera) for b in blocks],
+                    )
                 )
-            )
         bar.advance(task)
     return CropSet.concat(parts)
 
@@ -87,7 +104,17 @@ def run(args: argparse.Namespace) -> int:
     )
     rng = np.random.default_rng(args.seed)
     with progress() as bar:
-        crops = _crops(train_files, config, rng, args.jitters, args.min_visible, bar, "cutting training crops")
+        crops = _crops(
+            train_files,
+            config,
+            rng,
+            args.jitters,
+            args.min_visible,
+            bar,
+            "cutting training crops",
+            args.hidden_jitters,
+            args.hidden_below,
+        )
         val = _crops(val_files, config, np.random.default_rng(args.seed + 1), 1, args.min_visible, bar, "validation")
         task = bar.add_task(f"training on {len(crops)} crops", total=None)
         init = BlockClassifier.load(args.init) if args.init is not None else None
@@ -113,7 +140,13 @@ def run(args: argparse.Namespace) -> int:
             "val_crops": len(val),
         },
         "classifier": asdict(config) | {"classes": list(config.classes)},
-        "recipe": asdict(recipe) | {"jitters": args.jitters, "min_visible": args.min_visible},
+        "recipe": asdict(recipe)
+        | {
+            "jitters": args.jitters,
+            "min_visible": args.min_visible,
+            "hidden_jitters": args.hidden_jitters,
+            "hidden_below": args.hidden_below,
+        },
         "command": command_line("train-classifier", args),
         "training": describe(result),
         "initialised_from": initialised_from(args.init),
