@@ -1058,8 +1058,9 @@ class PoseEstimator:
                 pr, c_name, q, dim_score = rival
                 q_fit, q_xy, q_yaw, q_iou, q_adj = fit_shape(q, centre0, long_yaw, False)
                 # compared with the dimensions' part of the score, which differs between the sizes
-                if q_adj / cfg.iou_scale + pr + dim_score > best[0] + best[6]:
-                    best = (0.0, c_name, q_fit, q_xy, q_yaw, q_iou, dim_score)
+                total = q_adj / cfg.iou_scale + pr
+                if total + dim_score > best[0] + best[6]:
+                    best = (total, c_name, q_fit, q_xy, q_yaw, q_iou, dim_score)
             _, cls, shape, xy, yaw, iou, _ = best
             shape_name = shape.name
         asym = shape.off_centre or _asymmetric(list(shape.model_pieces()))
