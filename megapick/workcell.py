@@ -37,9 +37,10 @@ STATIC_BOXES = (TABLE, LEDGE, WALL)
 
 
 def table_area() -> tuple[tuple[float, float], tuple[float, float]]:
-    """The table top's x and y ranges (m, world): where a block can lie."""
+    """The x and y ranges (m, world) where a block can lie: the table top in front of the ledge (the ledge
+    stands on the table's first 15.5 cm of y; scenarios keep blocks and targets off it too)."""
     lo, hi = TABLE.lower, TABLE.upper
-    return (float(lo[0]), float(hi[0])), (float(lo[1]), float(hi[1]))
+    return (float(lo[0]), float(hi[0])), (float(LEDGE.upper[1]), float(hi[1]))
 
 
 ROBOT_BASE_XYZ = (0.5, 0.35, 1.75)  # hung upside down: rotated pi about x

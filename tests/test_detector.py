@@ -202,7 +202,8 @@ def test_empty_table_gives_no_detections(perception_and_frames) -> None:
     bp, _, empty = perception_and_frames
     assert empty.blocks == []
     assert bp.perceive(empty.rgb, empty.depth, empty.camera, empty.table_z) == []
-    # without the table top, what the detector finds on an empty table is off it (the table's edge at y < 0)
+    # without the table top, what the detector finds on an empty table is off it (the table's edge at y < 0,
+    # the ledge, which stands on the table's first 15.5 cm of y)
     (x0, x1), (y0, y1) = bp.workspace
     bp.workspace = None
     try:
