@@ -64,7 +64,8 @@ def _build(cls: BlockClass) -> mf.Manifold:
     solid = body - cavity
     top = cls.top_profile(PROFILE_SEGMENTS)
     studs = [_stud(sx, sy, float(np.interp(sy, top[:, 0], top[:, 1]))) for sx, sy in cls.studs]
-    return solid + mf.Manifold.compose(studs)  # the studs are disjoint: one union
+    # one union of the body and its studs (manifold3d 4 dropped `Manifold.compose`)
+    return mf.Manifold.batch_boolean([solid, *studs], mf.OpType.Add)
 
 
 @functools.cache
