@@ -30,7 +30,7 @@ from megapick.kpi import BlockRecord, RunRecord
 from megapick.motion import MotionConfig, MotionPlan, MotionPlanner, MotionStatus
 from megapick.planners import get_planner
 from megapick.sensing import DetectedBlock, Perception
-from megapick.tasks import obstacles_with_memory
+from megapick.tasks import TaskPlannerConfig, obstacles_with_memory
 
 log = logging.getLogger(__name__)
 
@@ -93,8 +93,9 @@ class _Attempt:
     phases: dict[str, float] = field(default_factory=dict)
 
 
-def _task_planner(scenario: Any) -> Any:
-    """The task planner, with a local work-around (see ``_NeighbourAwareTaskPlanner``)."""
+def _task_planner(scenario: Any, config: Any = None) -> Any:
+    """The task planner (``config``: a ``TaskPlannerConfig`` or None), with a local work-around (see
+    ``_NeighbourAwareTaskPlanner``)."""
     from megapick.tasks import TaskPlanner
 
     class _NeighbourAwareTaskPlanner(TaskPlanner):
@@ -124,8 +125,8 @@ def _task_planner(scenario: Any) -> Any:
             return super()._destination(block, [*others, *extra])
 
     if not hasattr(TaskPlanner, "_destination"):
-        return TaskPlanner(scenario)
-    return _NeighbourAwareTaskPlanner(scenario)
+        return TaskPlanner(scenario, config=config)
+    return _NeighbourAwareTaskPlanner(scenario, config=config)
 
 
 def _traces(recorder: TraceRecorder) -> Any:
@@ -185,7 +186,12 @@ class _Run:
 
                 self.video = VideoRecorder(out_dir / "run.mp4", config.video_fps, *config.video_size)
             self.sensing = Perception(perception, self.cell)
-            self.tasks = _task_planner(scenario)
+            # with the detector, a block placed behind one placed before it (as the camera sees them) is
+            # read as part of it and cannot be retried: the order puts such blocks first
+            viewpoint = None
+            if perception == "detector":
+                viewpoint = tuple(float(c) for c in self.cell.camera.spec.position[:2])
+            self.tasks = _task_planner(scenario, TaskPlannerConfig(viewpoint=viewpoint))
             self.motion = MotionPlanner(
                 self.spec, scenario.robot, self.cell.static_boxes(), config.motion, seed=self.seed
             )

@@ -13,6 +13,10 @@ planner node did after each acknowledgement). Each call:
 3. orders the rest to shorten the tool's travel: the pick -> place leg of each block is fixed, so
    the order decides the place -> next-pick legs; an exact search (dynamic programming over
    subsets) up to ``TaskPlannerConfig.exhaustive_max`` blocks, else nearest-next improved by 2-opt / relocation;
+   with ``TaskPlannerConfig.viewpoint`` set (the camera, when blocks are perceived from its image), a block
+   whose target stands behind another waiting block's target as seen from there goes first
+   (:func:`visible_first`), so that a block just put down is never hidden behind one put down before it
+   and can be seen again if its placement must be retried;
 4. gives the first block its destination: the class target; if a placed block occupies it, a
    level higher on that stack (:func:`stack_pitch`: 0.0379 m for Z2 bodies, 0.0211 m for Z1) when
    the target allows stacking and the class has a flat top, else the nearest free slot of a small
@@ -83,6 +87,10 @@ class TaskPlannerConfig:
             footprint may overhang (the course's default targets at y 0.774 overhang by 5.5 mm).
         stack_shaped: also stack CHAMFER / TWINFILLET / FILLET blocks (their sloped tops let a
             stacked block slide: 4-8 mm in pybullet, beyond the 5 mm tolerance), else use a slot.
+        viewpoint: (x, y) of the camera that perceives the blocks (m), or None: when set, the order
+            puts a block whose class target is behind another's, as seen from there, first (see
+            :func:`visible_first`; with the detector, a block placed behind an earlier one was read
+            as part of it and never retried).
     """
 
     ordering: str = "auto"
@@ -98,6 +106,7 @@ class TaskPlannerConfig:
     occupied_radius: float = 0.02
     support_margin: float = 0.01
     stack_shaped: bool = False
+    viewpoint: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         if self.ordering not in ("auto", "nearest", "exhaustive", "list"):
@@ -364,6 +373,42 @@ def _held_karp(link: np.ndarray, n: int) -> list[int]:
     return order[::-1]
 
 
+def visible_first(order: Sequence[int], viewpoint: Sequence[float], footprints: Sequence[Footprint]) -> list[int]:
+    """``order`` changed as little as possible so that no footprint comes after one that hides it.
+
+    Seen from ``viewpoint`` (x, y), footprint ``a`` hides ``b`` when ``a``'s centre is nearer and their
+    ranges of bearing (the angles of their corners) overlap; then ``b`` must come first. Nearer is a
+    strict order, so the constraint has no cycles: the result is the topological order that at each
+    step takes the earliest block of ``order`` whose hidden ones are all placed.
+    """
+    v = np.asarray(viewpoint, dtype=float)[:2]
+    n = len(footprints)
+
+    def wrap(a: float) -> float:
+        return (a + math.pi) % (2 * math.pi) - math.pi
+
+    dist = [math.hypot(f.x - v[0], f.y - v[1]) for f in footprints]
+    ref = [math.atan2(f.y - v[1], f.x - v[0]) for f in footprints]
+    # each footprint's range of bearing, as offsets from the bearing of its centre
+    spans = []
+    for f, r in zip(footprints, ref, strict=True):
+        rel = [wrap(math.atan2(q[1], q[0]) - r) for q in f.corners() - v]
+        spans.append((min(rel), max(rel)))
+
+    def hides(a: int, b: int) -> bool:
+        g = wrap(ref[b] - ref[a])  # b's bearing seen from a's
+        return dist[a] < dist[b] and g + spans[b][0] < spans[a][1] and spans[a][0] < g + spans[b][1]
+
+    behind = {a: {b for b in range(n) if b != a and hides(a, b)} for a in range(n)}
+    out: list[int] = []
+    left = list(order)
+    while left:
+        k = next(i for i in left if not (behind[i] - set(out)))
+        out.append(k)
+        left.remove(k)
+    return out
+
+
 def plan_order(
     start: Sequence[float], picks: np.ndarray, places: np.ndarray, method: str = "auto", exhaustive_max: int = 8
 ) -> list[int]:
@@ -497,6 +542,9 @@ class TaskPlanner:
             picks = np.array([np.asarray(b.position, dtype=float)[:2] for b in todo])
             places = np.array([self._target_xy(b.cls) for b in todo])
             order = plan_order(start, picks, places, self.config.ordering, self.config.exhaustive_max)
+            if self.config.viewpoint is not None:
+                prints = [self._target_footprint(b.cls) for b in todo]
+                order = visible_first(order, self.config.viewpoint, prints)
             first = todo[order[0]]
             others = [b for b in waiting if b is not first]
             dest = self._destination(first, others)
@@ -633,6 +681,10 @@ class TaskPlanner:
     def _target_xy(self, cls_name: str) -> np.ndarray:
         t = self.targets[cls_name]
         return np.array([float(t.x), float(t.y)])
+
+    def _target_footprint(self, cls_name: str) -> Footprint:
+        t = self.targets[cls_name]
+        return _footprint(self.catalog.get(cls_name), float(t.x), float(t.y), float(getattr(t, "yaw", 0.0)))
 
     def _obstacles(self, block: Any, others: Sequence[Any]) -> list[tuple[Footprint, str]]:
         """Footprints a destination must not overlap (the block's own class target excluded)."""

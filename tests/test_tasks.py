@@ -19,8 +19,9 @@ from megapick.tasks import (
     plan_order,
     stack_pitch,
     tour_length,
+    visible_first,
 )
-from megapick.workcell import DEFAULT_TARGETS, LEDGE, TABLE_TOP_Z
+from megapick.workcell import CAMERA_POSITION, DEFAULT_TARGETS, LEDGE, TABLE_TOP_Z
 
 TOL = 1e-9
 
@@ -329,3 +330,47 @@ def test_obstacles_take_put_down_blocks_where_they_were_put() -> None:
     # a detection that only grazes the put-down block (under a quarter of its own footprint) stays
     graze = Det(None, "X1-Y2-Z2", np.array([0.947 + 0.052, 0.708, TABLE_TOP_Z]), math.pi / 2)  # 11 of 63 mm
     assert graze in obstacles_with_memory([graze], moving, [put])
+
+
+def _target_print(cls: str, yaw: float = math.pi / 2) -> Footprint:
+    x, y = DEFAULT_TARGETS[cls]
+    sx, sy, _ = CATALOG[cls].size
+    return Footprint(x, y, sx, sy, yaw)
+
+
+ROW = ("X1-Y2-Z2", "X1-Y2-Z1", "X1-Y1-Z2")  # targets on y = 0.774 at x 0.79, 0.885, 0.9655: near to far
+
+
+def test_visible_first_puts_a_target_hidden_from_the_camera_first():
+    """The row y = 0.774 lies nearly along the camera's line of sight (bearings 7.7-8.8 deg): each target
+    hides the ones behind it, so the far one goes first; a target at another bearing keeps its place."""
+    view = CAMERA_POSITION[:2]
+    prints = [_target_print(c) for c in (*ROW, "X1-Y3-Z2")]
+    assert visible_first([0, 1, 2], view, prints[:3]) == [2, 1, 0]
+    assert visible_first([3, 0, 1, 2], view, prints) == [3, 2, 1, 0]
+    assert visible_first([0, 3, 1, 2], view, prints) == [3, 2, 1, 0]
+    # seen from the side (x = 0.88, y = -1), the row's targets are side by side: any order stands
+    side = (0.88, -1.0)
+    for order in itertools.permutations(range(3)):
+        assert visible_first(list(order), side, prints[:3]) == list(order)
+
+
+def test_viewpoint_orders_the_row_far_to_near_and_none_keeps_the_tour_order():
+    scen = Scen(targets={c: Target(x, y, math.pi / 2) for c, (x, y) in DEFAULT_TARGETS.items()})
+    # picks near the camera's side of the table, the near row target's block nearest the tool
+    blocks = [det(c, c, 0.2 + 0.1 * i, 0.45) for i, c in enumerate(ROW)]
+    tool = np.array([0.1, 0.45])
+
+    def issued(viewpoint):
+        tp = TaskPlanner(scen, config=TaskPlannerConfig(viewpoint=viewpoint))
+        out, bs, done, t = [], list(blocks), set(), tool
+        while (task := tp.next_task(bs, None, done, tool_position=t)) is not None:
+            out.append(task.block.cls)
+            bs = [b if b.id != task.block.id else replace(b, position=task.target_position.copy()) for b in bs]
+            done.add(task.block.id)
+            t = task.target_position[:2]
+        return out
+
+    plain = issued(None)
+    assert plain[0] == "X1-Y2-Z2"  # the tour order starts at the nearest pick
+    assert issued(tuple(CAMERA_POSITION[:2])) == list(reversed(ROW))
