@@ -39,6 +39,7 @@ import numpy as np
 
 from megapick.catalog import BODY_Z2, CATALOG, SHELL, STACK_PITCH_Z2, STUD_HEIGHT, BlockClass
 from megapick.errors import MegapickError
+from megapick.grasps import wrap_angle
 from megapick.workcell import BASE_KEEP_OUT_CENTER, BASE_KEEP_OUT_RADIUS, LEDGE, TABLE, TABLE_TOP_Z
 
 log = logging.getLogger(__name__)
@@ -383,20 +384,16 @@ def visible_first(order: Sequence[int], viewpoint: Sequence[float], footprints: 
     """
     v = np.asarray(viewpoint, dtype=float)[:2]
     n = len(footprints)
-
-    def wrap(a: float) -> float:
-        return (a + math.pi) % (2 * math.pi) - math.pi
-
     dist = [math.hypot(f.x - v[0], f.y - v[1]) for f in footprints]
     ref = [math.atan2(f.y - v[1], f.x - v[0]) for f in footprints]
     # each footprint's range of bearing, as offsets from the bearing of its centre
     spans = []
     for f, r in zip(footprints, ref, strict=True):
-        rel = [wrap(math.atan2(q[1], q[0]) - r) for q in f.corners() - v]
+        rel = [wrap_angle(math.atan2(q[1], q[0]) - r) for q in f.corners() - v]
         spans.append((min(rel), max(rel)))
 
     def hides(a: int, b: int) -> bool:
-        g = wrap(ref[b] - ref[a])  # b's bearing seen from a's
+        g = wrap_angle(ref[b] - ref[a])  # b's bearing seen from a's
         return dist[a] < dist[b] and g + spans[b][0] < spans[a][1] and spans[a][0] < g + spans[b][1]
 
     behind = {a: {b for b in range(n) if b != a and hides(a, b)} for a in range(n)}
