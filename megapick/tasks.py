@@ -698,15 +698,10 @@ class TaskPlanner:
                     f"block {block_key(o)}",
                 )
             )
-        for cname, t in self.targets.items():
+        for cname in self.targets:
             if cname == block.cls:
                 continue
-            obs.append(
-                (
-                    _footprint(self.catalog.get(cname), float(t.x), float(t.y), float(getattr(t, "yaw", 0.0))),
-                    f"target of {cname}",
-                )
-            )
+            obs.append((self._target_footprint(cname), f"target of {cname}"))
         return obs
 
     def _free(self, fp: Footprint, obstacles: Sequence[tuple[Footprint, str]]) -> str | None:
