@@ -697,6 +697,32 @@ class MotionPlanner:
         hit = {Scene.block_index(n) for pair in pairs for n in pair}
         return [b for i, b in enumerate(blocks) if i in hit]
 
+    def back_off(
+        self, q_start: np.ndarray, blocks: Sequence[DetectedBlock], opening: float, rise: float
+    ) -> tuple[Segment | None, str]:
+        """A straight tool line ``rise`` m up from ``q_start`` with the fingers at ``opening``: the way out
+        after a pick that failed with the gripper at the block (a grasp that did not close, a block that
+        slipped on the lift), so that the next plan starts clear. The blocks the arm touches at the start
+        (those it was picking or pushed) are left out of the check; everything else must stay clear.
+
+        Returns:
+            (segment, "") or (None, the reason).
+        """
+        q_start = np.asarray(q_start, dtype=float)
+        scene = Scene(self.static_boxes, blocks, self.models, self.config.block_padding, self.config.static_padding)
+        pairs = scene.checker(opening).colliding_pairs(q_start)
+        hit = {Scene.block_index(n) for pair in pairs for n in pair}
+        checker = scene.checker(opening, exclude=[b for i, b in enumerate(scene.blocks) if i in hit])
+        still = checker.colliding_pairs(q_start)
+        if still:
+            return None, f"back off: the arm starts in contact with {still[:3]}"
+        T_goal = np.array(self.robot.fk(q_start), dtype=float)
+        T_goal[2, 3] += float(rise)
+        path, why = self._line("back off", q_start, T_goal, checker)
+        if path is None:
+            return None, why
+        return self._single("back off", path, checker, holding=False)
+
     def plan(
         self,
         q_start: np.ndarray,

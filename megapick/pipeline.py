@@ -46,11 +46,15 @@ class PipelineConfig:
             ``megapick.cell.FRICTION_ANCHORS``).
         video_fps: frame rate of ``--video`` (frames per simulated second).
         video_size: (width, height) of the video (px, multiples of 16).
+        back_off_rise: after a pick that failed at the block (the grasp did not close, the block slipped
+            on the lift), the fingers open and the tool rises this far straight up before the next frame
+            and plan (m): a retry planned from the block itself starts in contact with it and is refused.
         executor: executor settings.
         motion: motion settings.
     """
 
     max_retries: int = 2
+    back_off_rise: float = 0.08
     max_tasks: int = 4
     friction_anchors: bool = True
     video_fps: float = 10.0
@@ -91,6 +95,8 @@ class _Attempt:
     motion_time: float = 0.0  # sim s from the start of the approach to the release (or to the failure)
     collisions: int = 0
     phases: dict[str, float] = field(default_factory=dict)
+    at_block: bool = False  # it stopped with the gripper at the block (before the transfer)
+    opening: float = math.nan  # the grasp's finger opening (m)
 
 
 def _task_planner(scenario: Any, config: Any = None) -> Any:
@@ -296,6 +302,8 @@ class _Run:
                 self.tasks.record_placed(task, meas.position, meas.yaw)
                 self._emit(bid, rec.cls, "done", f"{rec.kpi_1_2_move_s:.2f} s", rec)
                 continue
+            if attempt.at_block:
+                self._back_off(bid, [block, *others], attempt.opening)
             attempts[bid] = attempts.get(bid, 0) + 1
             if not attempt.retryable or attempts[bid] > self.config.max_retries:
                 self.tasks.mark_failed(block, attempt.reason)
@@ -315,6 +323,28 @@ class _Run:
         if self.perception_mode != "detector":
             return [b for b in detected if b is not block]
         return obstacles_with_memory(detected, block, self.put_down)
+
+    def _back_off(self, bid: str, blocks: list[DetectedBlock], opening: float) -> None:
+        """Open the fingers and rise straight up clear of the block after a pick that failed at it."""
+        rec = self.records[bid]
+        ex = self.executor
+        t0 = self.cell.sim_time
+        opened = ex.open_gripper(opening)
+        seg, why = self.motion.back_off(self.cell.arm_state()[0], blocks, opening, self.config.back_off_rise)
+        if seg is None:
+            log.info("block %s: no back-off (%s); the next plan starts where the arm is", bid, why)
+        else:
+            self._emit(bid, rec.cls, "back off", f"{seg.duration:.2f} s")
+            res = ex.run(seg.trajectory)
+            rec.collisions += res.collisions
+            if not res.ok:
+                log.info("block %s: back-off: %s", bid, res.reason)
+        if not opened.ok:
+            log.info("block %s: back-off: %s", bid, opened.reason)
+        dt = self.cell.sim_time - t0
+        rec.kpi_1_2_motion_s += dt
+        rec.phases["back_off"] = rec.phases.get("back_off", 0.0) + dt
+        self.extras["back_offs"] = self.extras.get("back_offs", 0) + 1
 
     def _attempt(self, bid: str, block: DetectedBlock, others: list[DetectedBlock], task: Any) -> _Attempt:
         rec = self.records[bid]
@@ -383,6 +413,8 @@ class _Run:
                 res = ex.run(seg.trajectory, settle=seg.settle)
             out.phases[seg.name] = out.phases.get(seg.name, 0.0) + (cell.sim_time - ts)
             out.collisions += res.collisions
+            out.at_block = seg.name in ("descend", "close", "lift")
+            out.opening = plan.grasp.pick.candidate.opening
             if not res.ok:
                 return stop(f"{seg.name}: {res.reason}")
             if seg.name == "approach" and seg.gripper == "open" and seg.settle:
@@ -393,6 +425,7 @@ class _Run:
                 held = ex.verify_held(bid, snap["z"], snap["tcp_z"], snap["T"])
                 if not held.ok:
                     return stop(f"lift: {held.reason}")
+                out.at_block = False
         ex.allowed_bodies.discard(body)
         ex.event(bid, "end")
         ex.hold(self.config.executor.release_settle_time)

@@ -147,6 +147,87 @@ def test_a_block_not_seen_again_after_a_failed_attempt_says_so(monkeypatch, tmp_
     assert "no retry was possible" in b.failure and "missed the block" in b.failure, b.failure
 
 
+@pytest.mark.slow
+def test_a_grasp_that_does_not_close_backs_off_before_the_retry(monkeypatch, tmp_path: Path) -> None:
+    """The first grasp reports its fingers still moving (as one did in a detector run): the gripper opens and
+    the tool rises clear before the next frame, so the retry is planned from a configuration free of the
+    block (planned from the block itself, a retry once started in contact and was refused), and it places
+    the block."""
+    from megapick import executor as executor_mod
+    from megapick import motion
+    from megapick.executor import StepResult, StepStatus
+    from megapick.pipeline import run_scenario
+
+    original = executor_mod.Executor.close_gripper
+    calls = {"n": 0}
+
+    def stuck_once(self, force, expected_width=None):
+        res = original(self, force, expected_width=expected_width)
+        calls["n"] += 1
+        if calls["n"] == 1:
+            return StepResult(StepStatus.GRIPPER_TIMEOUT, res.duration, res.collisions, "fingers still moving")
+        return res
+
+    plan = motion.MotionPlanner.plan
+    starts = []
+
+    def spy(self, q_start, block, others, target, target_yaw):
+        starts.append((self, np.array(q_start, dtype=float), block))
+        return plan(self, q_start, block, others, target, target_yaw)
+
+    monkeypatch.setattr(executor_mod.Executor, "close_gripper", stuck_once)
+    monkeypatch.setattr(motion.MotionPlanner, "plan", spy)
+    rec = run_scenario(one_block("X1-Y2-Z2"), planner="rrtconnect", out_dir=tmp_path)
+    b = rec.block("b")
+    assert calls["n"] == 2 and b.retries == 1 and len(starts) == 2
+    assert "fingers still moving" in rec.extras["retry_reasons"]["b"][0]
+    mp, q_retry, block = starts[1]
+    scene = motion.Scene(mp.static_boxes, [block], mp.models, mp.config.block_padding, mp.config.static_padding)
+    assert scene.checker(0.0).colliding_pairs(q_retry) == []  # clear of the block even with the fingers shut
+    assert mp.robot.fk(q_retry)[2, 3] - block.position[2] >= 0.08
+    assert rec.extras["back_offs"] == 1 and b.phases["back_off"] > 0.0
+    assert rec.success and b.placement_error_m <= 0.005
+
+
+def test_back_off_rises_straight_and_clear() -> None:
+    """From a grasp with the fingers around a block, the back-off is a straight vertical tool line of the
+    given rise, free of every other block when re-checked densely (the grasped block left out); with a
+    block hanging over the tool it is refused, and so it is when the arm starts inside the wall."""
+    from megapick.grasps import pose, top_down_rotation
+    from megapick.motion import MotionPlanner, Scene
+    from megapick.sensing import DetectedBlock
+    from megapick.workcell import STATIC_BOXES, TABLE_TOP_Z
+
+    sc = one_block("X1-Y2-Z2")
+    mp = MotionPlanner(get_planner("rrtconnect"), sc.robot, STATIC_BOXES)
+    held = DetectedBlock(None, "X1-Y2-Z2", np.array([0.6, 0.5, TABLE_TOP_Z]), 0.0)
+    near = DetectedBlock(None, "X1-Y4-Z2", np.array([0.66, 0.5, TABLE_TOP_Z]), 0.0)  # 6 cm to the side
+    T = pose(top_down_rotation(0.0), [0.6, 0.5, TABLE_TOP_Z + 0.03])  # the tool between the fingers' pads
+    r = mp.ik.solve(T, q_current=mp.robot.home)
+    assert r.ok
+    opening = 0.02  # narrower than the block either way: the closed fingers are in its box
+    assert Scene(STATIC_BOXES, [held], mp.models).checker(opening).colliding_pairs(r.q)  # starts touching it
+    seg, why = mp.back_off(r.q, [held, near], opening, rise=0.08)
+    assert seg is not None, why
+    _, q, _, _ = seg.trajectory.sample_uniform(500.0)
+    T0, T1 = mp.robot.fk(q[0]), mp.robot.fk(q[-1])
+    np.testing.assert_allclose(T1[:3, 3] - T0[:3, 3], [0.0, 0.0, 0.08], atol=1e-3)
+    for qi in q[:: max(1, len(q) // 60)]:
+        p = mp.robot.fk(qi)[:3, 3]
+        assert np.hypot(*(p[:2] - T0[:2, 3])) <= 2e-3
+    clear = Scene(STATIC_BOXES, [near], mp.models).checker(opening)
+    assert clear.check_path(q, resolution=0.005).ok
+    # a block held in the air just over the wrist (the arm reaches 27 cm over the table here): in the way
+    hanging = DetectedBlock(None, "X1-Y4-Z2", np.array([0.6, 0.5, TABLE_TOP_Z + 0.30]), np.pi / 2)
+    seg, why = mp.back_off(r.q, [held, hanging], opening, rise=0.08)
+    assert seg is None and "collides" in why, why
+    Tw = pose(top_down_rotation(0.0), [0.6, 0.79, TABLE_TOP_Z + 0.10])  # the fingers in the padded ledge/wall
+    rw = mp.ik.solve(Tw, q_current=mp.robot.home)
+    if rw.ok and Scene(STATIC_BOXES, [], mp.models, static_padding=0.01).checker(opening).colliding_pairs(rw.q):
+        seg, why = mp.back_off(rw.q, [], opening, rise=0.08)
+        assert seg is None and "in contact" in why, why
+
+
 def test_near_line_fallback_stays_on_the_line() -> None:
     """The joint-interpolation fallback of a straight descent keeps the tool on the line, or is refused."""
     from megapick.grasps import above, pose, top_down_rotation
