@@ -123,3 +123,50 @@ def test_training_crops_weight_partly_hidden_boxes(frames, tmp_path: Path) -> No
     assert len(plain) == 2 * len(seen)
     assert len(weighted) == 2 * (len(seen) - hidden) + 5 * hidden
     assert sorted(np.unique(weighted.classes)) == sorted(np.unique(plain.classes))
+
+
+def test_training_crops_are_those_of_each_frame_in_order(frames, tmp_path: Path) -> None:
+    """The crops written into the arrays allocated for all frames are each frame's own crops, in order
+    (the same random jitter as cutting frame by frame), and a folder with nothing to crop is refused."""
+    from megapick.catalog import CLASS_NAMES
+    from megapick.commands.train_classifier import _crops
+    from megapick.console import progress
+    from megapick.dataset import label_edges, load_sample, stud_direction
+    from perception.classifier import ClassifierConfig, CropSet, cut_crops
+    from perception.detector import height_map
+    from perception.errors import PerceptionError
+    from perception.pose import FACE_GROUPS, face_group
+
+    files = []
+    for i, f in enumerate(frames[:2]):
+        d = tmp_path / f"f{i}"
+        d.mkdir()
+        save_sample(f, d)
+        files.append(d / f"{f.index:06d}.json")
+    cfg = ClassifierConfig(classes=tuple(CLASS_NAMES))
+    with progress() as bar:
+        got = _crops(files, cfg, np.random.default_rng(3), 2, 0.25, bar, "all")
+    rng = np.random.default_rng(3)
+    parts = []
+    for f in files:
+        s = load_sample(f)
+        keep = [b for b in s.blocks if b.box is not None and b.visible_fraction >= 0.25]
+        parts.append(
+            cut_crops(
+                s.rgb,
+                height_map(s.depth, s.camera, s.table_z),
+                [label_edges(b.box) for b in keep],
+                [cfg.classes.index(b.cls) for b in keep],
+                [FACE_GROUPS.index(face_group(b.resting)) for b in keep],
+                cfg,
+                rng,
+                jitters=2,
+                up=[stud_direction(b, s.camera) for b in keep],
+            )
+        )
+    want = CropSet.concat(parts)
+    assert len(got) == len(want) > 0
+    for k in ("x", "scalars", "classes", "faces", "up"):
+        np.testing.assert_array_equal(getattr(got, k), getattr(want, k))
+    with progress() as bar, pytest.raises(PerceptionError, match="no crops"):
+        _crops(files, cfg, np.random.default_rng(3), 2, 1.01, bar, "none")

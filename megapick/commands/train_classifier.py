@@ -37,45 +37,83 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--init", type=Path, default=None, help="start from these weights (continue a training)")
 
 
+def _kept(blocks, config, min_visible, jitters, hidden_jitters, hidden_below):
+    """The labelled boxes of one frame that get crops, as (boxes, crops per box) groups: ``jitters`` per
+    box, ``hidden_jitters`` (when > 0) per box whose visible fraction is under ``hidden_below``."""
+    keep = [b for b in blocks if b.box is not None and b.cls in config.classes and b.visible_fraction >= min_visible]
+    if hidden_jitters <= 0:
+        return [(keep, jitters)]
+    return [
+        ([b for b in keep if b.visible_fraction >= hidden_below], jitters),
+        ([b for b in keep if b.visible_fraction < hidden_below], hidden_jitters),
+    ]
+
+
+def _count(files, config, min_visible, jitters, hidden_jitters, hidden_below) -> int:
+    """How many crops :func:`_crops` cuts from ``files`` (from the labels alone: no image is read)."""
+    from types import SimpleNamespace
+
+    n = 0
+    for f in files:
+        blocks = [SimpleNamespace(**b) for b in json.loads(Path(f).read_text())["blocks"]]
+        n += sum(len(bs) * k for bs, k in _kept(blocks, config, min_visible, jitters, hidden_jitters, hidden_below))
+    return n
+
+
 def _crops(files, config, rng, jitters, min_visible, bar, label, hidden_jitters=0, hidden_below=0.75):
     """Crops of the labelled boxes of ``files``: ``jitters`` per box, ``hidden_jitters`` (when > 0) per box
-    whose visible fraction is under ``hidden_below`` (such boxes are where the classifier errs most)."""
+    whose visible fraction is under ``hidden_below`` (such boxes are where the classifier errs most).
+    The crops are written into arrays allocated once for all of them (counted from the labels first), so
+    the peak memory is that of the crops, not twice it."""
+    import numpy as np
+
     from megapick.dataset import label_edges, load_sample, stud_direction
     from perception.classifier import CropSet, cut_crops
     from perception.detector import height_map
+    from perception.errors import PerceptionError
     from perception.pose import FACE_GROUPS, face_group
 
-    parts = []
+    total = _count(files, config, min_visible, jitters, hidden_jitters, hidden_below)
+    if total == 0:
+        raise PerceptionError("no crops")
+    S = config.crop
+    out = CropSet(
+        np.zeros((total, 5, S, S), np.float16),
+        np.zeros((total, 3), np.float32),
+        np.zeros(total, np.int64),
+        np.zeros(total, np.int64),
+        np.zeros((total, 2), np.float32),
+    )
+    at = 0
     task = bar.add_task(label, total=len(files))
     for f in files:
         s = load_sample(f)
-        keep = [
-            b for b in s.blocks if b.box is not None and b.cls in config.classes and b.visible_fraction >= min_visible
-        ]
-        groups = [(keep, jitters)]
-        if hidden_jitters > 0:
-            groups = [
-                ([b for b in keep if b.visible_fraction >= hidden_below], jitters),
-                ([b for b in keep if b.visible_fraction < hidden_below], hidden_jitters),
-            ]
-        height = height_map(s.depth, s.camera, s.table_z) if keep else None
+        groups = _kept(s.blocks, config, min_visible, jitters, hidden_jitters, hidden_below)
+        height = height_map(s.depth, s.camera, s.table_z) if any(bs for bs, _ in groups) else None
         for blocks, n in groups:
             if blocks:
-                parts.append(
-                    cut_crops(
-                        s.rgb,
-                        height,
-                        [label_edges(b.box) for b in blocks],
-                        [config.classes.index(b.cls) for b in blocks],
-                        [FACE_GROUPS.index(face_group(b.resting)) for b in blocks],
-                        config,
-                        rng,
-                        jitters=n,
-                        up=[stud_direction(b, s.camera) for b in blocks],
-                    )
+                part = cut_crops(
+                    s.rgb,
+                    height,
+                    [label_edges(b.box) for b in blocks],
+                    [config.classes.index(b.cls) for b in blocks],
+                    [FACE_GROUPS.index(face_group(b.resting)) for b in blocks],
+                    config,
+                    rng,
+                    jitters=n,
+                    up=[stud_direction(b, s.camera) for b in blocks],
                 )
+                k = len(part)
+                out.x[at : at + k] = part.x
+                out.scalars[at : at + k] = part.scalars
+                out.classes[at : at + k] = part.classes
+                out.faces[at : at + k] = part.faces
+                out.up[at : at + k] = part.up
+                at += k
         bar.advance(task)
-    return CropSet.concat(parts)
+    if at != total:
+        raise PerceptionError(f"{label}: counted {total} crops from the labels, cut {at}")
+    return out
 
 
 def run(args: argparse.Namespace) -> int:
