@@ -78,6 +78,8 @@ class DatasetConfig:
     def __post_init__(self) -> None:
         if not 0 <= self.min_blocks <= self.max_blocks:
             raise MegapickError(f"need 0 <= min_blocks <= max_blocks, got {self.min_blocks}, {self.max_blocks}")
+        if self.patches < 0:
+            raise MegapickError(f"patches must be >= 0, got {self.patches}")
 
 
 @dataclass(frozen=True)

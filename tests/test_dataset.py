@@ -80,6 +80,8 @@ def test_refuses_a_tracked_folder_in_the_repo(repo: Path) -> None:
 def test_bad_config_raises() -> None:
     with pytest.raises(MegapickError, match="min_blocks"):
         DatasetConfig(min_blocks=5, max_blocks=2)
+    with pytest.raises(MegapickError, match="patches"):
+        DatasetConfig(patches=-1)
 
 
 def test_stud_direction_labels(frames) -> None:

@@ -13,14 +13,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, required=True, help="output folder (outside the repo, or git-ignored)")
     parser.add_argument("--seed", type=int, default=0, help="dataset seed (frame i uses default_rng([seed, i]))")
     parser.add_argument("--start", type=int, default=0, help="first frame index (to extend a dataset)")
+    parser.add_argument("--min-blocks", type=int, default=1, help="fewest blocks per frame (default 1)")
     parser.add_argument("--max-blocks", type=int, default=10, help="most blocks per frame (default 10)")
+    parser.add_argument(
+        "--patches", type=int, default=3, help="most occluding patches per frame (default 3; more: more hidden blocks)"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     from megapick.console import console, progress
     from megapick.dataset import DatasetConfig, generate
 
-    config = DatasetConfig(max_blocks=args.max_blocks)
+    config = DatasetConfig(min_blocks=args.min_blocks, max_blocks=args.max_blocks, patches=args.patches)
     with progress() as bar:
         task = bar.add_task(f"frames (seed {args.seed})", total=args.n)
         generate(args.n, args.out, args.seed, config, start=args.start, on_frame=lambda i: bar.advance(task))
