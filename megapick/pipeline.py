@@ -329,6 +329,8 @@ class _Run:
         rec = self.records[bid]
         ex = self.executor
         t0 = self.cell.sim_time
+        body = self.cell.blocks[bid].body
+        ex.allowed_bodies.add(body)  # the fingers leave the block they were on: not a collision
         opened = ex.open_gripper(opening)
         seg, why = self.motion.back_off(self.cell.arm_state()[0], blocks, opening, self.config.back_off_rise)
         if seg is None:
@@ -339,6 +341,7 @@ class _Run:
             rec.collisions += res.collisions
             if not res.ok:
                 log.info("block %s: back-off: %s", bid, res.reason)
+        ex.allowed_bodies.discard(body)
         if not opened.ok:
             log.info("block %s: back-off: %s", bid, opened.reason)
         dt = self.cell.sim_time - t0

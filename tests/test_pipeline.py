@@ -186,6 +186,7 @@ def test_a_grasp_that_does_not_close_backs_off_before_the_retry(monkeypatch, tmp
     assert scene.checker(0.0).colliding_pairs(q_retry) == []  # clear of the block even with the fingers shut
     assert mp.robot.fk(q_retry)[2, 3] - block.position[2] >= 0.08
     assert rec.extras["back_offs"] == 1 and b.phases["back_off"] > 0.0
+    assert b.collisions == 0  # leaving the block the fingers were on is no collision
     assert rec.success and b.placement_error_m <= 0.005
 
 
