@@ -730,6 +730,7 @@ class MotionPlanner:
         others: Sequence[DetectedBlock],
         target: np.ndarray,
         target_yaw: float,
+        clearance: float | None = None,
     ) -> MotionPlan:
         """Plan the whole pick-and-place of ``block``.
 
@@ -739,6 +740,7 @@ class MotionPlanner:
             others: every other detected block (obstacles).
             target: (3,) bottom-face centre at the destination, stack height included (m).
             target_yaw: destination yaw (rad).
+            clearance: finger opening minus block width for this pick (m); None: the grasp settings'.
         """
         t0 = time.perf_counter()
         timings: dict[str, float] = {}
@@ -759,7 +761,10 @@ class MotionPlanner:
                 open_checkers[opening] = scene.checker(opening, exclude=[block])
             return open_checkers[opening]
 
-        gp = GraspPlanner(self.robot, self.ik, open_checker if sampling else None, self.grasp_config)
+        grasp_config = self.grasp_config
+        if clearance is not None:
+            grasp_config = dataclasses.replace(grasp_config, clearance=max(float(clearance), grasp_config.min_clearance))
+        gp = GraspPlanner(self.robot, self.ik, open_checker if sampling else None, grasp_config)
         choice = gp.choose(block.cls, block.position, block.yaw, target, target_yaw, q_start, block.resting)
         timings["grasp"] = choice.compute_time
         if not choice.ok:

@@ -46,6 +46,10 @@ class PipelineConfig:
             ``megapick.cell.FRICTION_ANCHORS``).
         video_fps: frame rate of ``--video`` (frames per simulated second).
         video_size: (width, height) of the video (px, multiples of 16).
+        retry_clearance: a retry after a pick that failed at the block opens the fingers this much wider than
+            the block (m; the grasp settings' 12 mm otherwise): a finger that touched the block on the way down
+            (the block's pose a few mm or degrees off, as at the far end of the table) keeps clear of it. When
+            no motion can be planned that wide (neighbours), the usual opening is tried.
         back_off_rise: after a pick that failed at the block (the grasp did not close, the block slipped
             on the lift), the fingers open and the tool rises this far straight up before the next frame
             and plan (m): a retry planned from the block itself starts in contact with it and is refused.
@@ -54,6 +58,7 @@ class PipelineConfig:
     """
 
     max_retries: int = 2
+    retry_clearance: float = 0.022
     back_off_rise: float = 0.08
     max_tasks: int = 4
     friction_anchors: bool = True
@@ -239,6 +244,7 @@ class _Run:
     def loop(self) -> None:
         self.extras["warm_up_s"] = self.motion.warm_up()
         attempts: dict[str, int] = {}
+        wide: set[str] = set()  # blocks whose pick failed at the block: their retries open wider
         pending_detection: dict[str, float] = {}
         n_tasks = 0
         while n_tasks < self.config.max_tasks * max(1, len(self.records)):
@@ -280,7 +286,7 @@ class _Run:
             rec.target_yaw = float(task.target_yaw)
             self._emit(bid, rec.cls, "perceive", f"{sensed.wall_s * 1000:.1f} ms")
             others = self._obstacles(sensed.blocks, block)
-            attempt = self._attempt(bid, block, others, task)
+            attempt = self._attempt(bid, block, others, task, self.config.retry_clearance if bid in wide else None)
             if attempt.ok:
                 self.done.add(bid)
                 self.final[bid] = (np.asarray(task.target_position, dtype=float), float(task.target_yaw))
@@ -304,6 +310,7 @@ class _Run:
                 continue
             if attempt.at_block:
                 self._back_off(bid, [block, *others], attempt.opening)
+                wide.add(bid)
             attempts[bid] = attempts.get(bid, 0) + 1
             if not attempt.retryable or attempts[bid] > self.config.max_retries:
                 self.tasks.mark_failed(block, attempt.reason)
@@ -349,11 +356,17 @@ class _Run:
         rec.phases["back_off"] = rec.phases.get("back_off", 0.0) + dt
         self.extras["back_offs"] = self.extras.get("back_offs", 0) + 1
 
-    def _attempt(self, bid: str, block: DetectedBlock, others: list[DetectedBlock], task: Any) -> _Attempt:
+    def _attempt(
+        self, bid: str, block: DetectedBlock, others: list[DetectedBlock], task: Any, clearance: float | None = None
+    ) -> _Attempt:
         rec = self.records[bid]
         q_now = self.cell.arm_state()[0]
         self._emit(bid, rec.cls, "plan")
-        plan = self.motion.plan(q_now, block, others, task.target_position, task.target_yaw)
+        plan = self.motion.plan(q_now, block, others, task.target_position, task.target_yaw, clearance)
+        if not plan.ok and clearance is not None:
+            log.info("block %s: no plan with the wider opening (%s); the usual one", bid, plan.reason)
+            rec.kpi_1_2_planning_s += plan.planning_s
+            plan = self.motion.plan(q_now, block, others, task.target_position, task.target_yaw)
         rec.kpi_1_2_planning_s += plan.planning_s
         for k, v in plan.timings.items():
             rec.phases[f"plan_{k}"] = rec.phases.get(f"plan_{k}", 0.0) + v

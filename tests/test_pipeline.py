@@ -151,8 +151,8 @@ def test_a_block_not_seen_again_after_a_failed_attempt_says_so(monkeypatch, tmp_
 def test_a_grasp_that_does_not_close_backs_off_before_the_retry(monkeypatch, tmp_path: Path) -> None:
     """The first grasp reports its fingers still moving (as one did in a detector run): the gripper opens and
     the tool rises clear before the next frame, so the retry is planned from a configuration free of the
-    block (planned from the block itself, a retry once started in contact and was refused), and it places
-    the block."""
+    block (planned from the block itself, a retry once started in contact and was refused), with the fingers
+    opened wider, and it places the block."""
     from megapick import executor as executor_mod
     from megapick import motion
     from megapick.executor import StepResult, StepStatus
@@ -171,9 +171,10 @@ def test_a_grasp_that_does_not_close_backs_off_before_the_retry(monkeypatch, tmp
     plan = motion.MotionPlanner.plan
     starts = []
 
-    def spy(self, q_start, block, others, target, target_yaw):
-        starts.append((self, np.array(q_start, dtype=float), block))
-        return plan(self, q_start, block, others, target, target_yaw)
+    def spy(self, q_start, block, others, target, target_yaw, clearance=None):
+        res = plan(self, q_start, block, others, target, target_yaw, clearance)
+        starts.append((self, np.array(q_start, dtype=float), block, res))
+        return res
 
     monkeypatch.setattr(executor_mod.Executor, "close_gripper", stuck_once)
     monkeypatch.setattr(motion.MotionPlanner, "plan", spy)
@@ -181,7 +182,11 @@ def test_a_grasp_that_does_not_close_backs_off_before_the_retry(monkeypatch, tmp
     b = rec.block("b")
     assert calls["n"] == 2 and b.retries == 1 and len(starts) == 2
     assert "fingers still moving" in rec.extras["retry_reasons"]["b"][0]
-    mp, q_retry, block = starts[1]
+    mp, q_retry, block, retry_plan = starts[1]
+    # the retry opens wider than the first grasp (a finger that touched the block on the way down keeps clear)
+    first, again = starts[0][3].grasp.pick.candidate, retry_plan.grasp.pick.candidate
+    assert first.opening - first.width == pytest.approx(mp.grasp_config.clearance, abs=1e-6)
+    assert again.opening - again.width == pytest.approx(0.022, abs=1e-6)
     scene = motion.Scene(mp.static_boxes, [block], mp.models, mp.config.block_padding, mp.config.static_padding)
     assert scene.checker(0.0).colliding_pairs(q_retry) == []  # clear of the block even with the fingers shut
     assert mp.robot.fk(q_retry)[2, 3] - block.position[2] >= 0.08
