@@ -763,7 +763,8 @@ class MotionPlanner:
 
         grasp_config = self.grasp_config
         if clearance is not None:
-            grasp_config = dataclasses.replace(grasp_config, clearance=max(float(clearance), grasp_config.min_clearance))
+            wider = max(float(clearance), grasp_config.min_clearance)
+            grasp_config = dataclasses.replace(grasp_config, clearance=wider)
         gp = GraspPlanner(self.robot, self.ik, open_checker if sampling else None, grasp_config)
         choice = gp.choose(block.cls, block.position, block.yaw, target, target_yaw, q_start, block.resting)
         timings["grasp"] = choice.compute_time
