@@ -400,7 +400,7 @@ class _Run:
         force = float(getattr(self.scenario.robot, "gripper_force", 20.0))
         width = plan.grasp.pick.candidate.width
         t_start = cell.sim_time
-        out = _Attempt(False)
+        out = _Attempt(False, opening=plan.grasp.pick.candidate.opening)
         snap: dict[str, Any] = {}
 
         def stop(reason: str, retryable: bool = True) -> _Attempt:
@@ -430,7 +430,6 @@ class _Run:
             out.phases[seg.name] = out.phases.get(seg.name, 0.0) + (cell.sim_time - ts)
             out.collisions += res.collisions
             out.at_block = seg.name in ("descend", "close", "lift")
-            out.opening = plan.grasp.pick.candidate.opening
             if not res.ok:
                 return stop(f"{seg.name}: {res.reason}")
             if seg.name == "approach" and seg.gripper == "open" and seg.settle:

@@ -198,7 +198,8 @@ def test_a_grasp_that_does_not_close_backs_off_before_the_retry(monkeypatch, tmp
 def test_back_off_rises_straight_and_clear() -> None:
     """From a grasp with the fingers around a block, the back-off is a straight vertical tool line of the
     given rise, free of every other block when re-checked densely (the grasped block left out); with a
-    block hanging over the tool it is refused, and so it is when the arm starts inside the wall."""
+    block hanging over the tool it is refused, and so it is when the fingers start in the ledge (only blocks
+    touched at the start are left out)."""
     from megapick.grasps import pose, top_down_rotation
     from megapick.motion import MotionPlanner, Scene
     from megapick.sensing import DetectedBlock
@@ -227,11 +228,16 @@ def test_back_off_rises_straight_and_clear() -> None:
     hanging = DetectedBlock(None, "X1-Y4-Z2", np.array([0.6, 0.5, TABLE_TOP_Z + 0.30]), np.pi / 2)
     seg, why = mp.back_off(r.q, [held, hanging], opening, rise=0.08)
     assert seg is None and "collides" in why, why
-    Tw = pose(top_down_rotation(0.0), [0.6, 0.79, TABLE_TOP_Z + 0.10])  # the fingers in the padded ledge/wall
+    Tw = pose(top_down_rotation(0.0), [0.6, 0.17, TABLE_TOP_Z + 0.12])  # the fingers in the (padded) ledge
     rw = mp.ik.solve(Tw, q_current=mp.robot.home)
-    if rw.ok and Scene(STATIC_BOXES, [], mp.models, static_padding=0.01).checker(opening).colliding_pairs(rw.q):
-        seg, why = mp.back_off(rw.q, [], opening, rise=0.08)
-        assert seg is None and "in contact" in why, why
+    assert rw.ok
+    assert (
+        Scene(STATIC_BOXES, [], mp.models, static_padding=mp.config.static_padding)
+        .checker(opening)
+        .colliding_pairs(rw.q)
+    )
+    seg, why = mp.back_off(rw.q, [held], opening, rise=0.08)
+    assert seg is None and "in contact" in why and "ledge" in why, why
 
 
 def test_near_line_fallback_stays_on_the_line() -> None:
