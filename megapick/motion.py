@@ -308,6 +308,12 @@ class Scene:
         head = name[len("block") :].split("_", 1)[0]
         return int(head) if head.isdigit() else None
 
+    def touched(self, q: np.ndarray, opening: float) -> list[DetectedBlock]:
+        """The blocks whose (padded) boxes the arm occupies at ``q`` with its fingers at ``opening``."""
+        pairs = self.checker(opening).colliding_pairs(np.asarray(q, dtype=float))
+        hit = {Scene.block_index(n) for pair in pairs for n in pair}
+        return [b for i, b in enumerate(self.blocks) if i in hit]
+
     def checker(
         self, opening: float, exclude: Sequence[DetectedBlock] = (), held: tuple[str, np.ndarray] | None = None
     ) -> Any:
@@ -693,9 +699,7 @@ class MotionPlanner:
         hovering over the table was read as a block)."""
         if not blocks:
             return []
-        pairs = Scene((), blocks, self.models, 0.0, 0.0).checker(opening).colliding_pairs(np.asarray(q, dtype=float))
-        hit = {Scene.block_index(n) for pair in pairs for n in pair}
-        return [b for i, b in enumerate(blocks) if i in hit]
+        return Scene((), blocks, self.models, 0.0, 0.0).touched(q, opening)
 
     def back_off(
         self, q_start: np.ndarray, blocks: Sequence[DetectedBlock], opening: float, rise: float
@@ -710,9 +714,7 @@ class MotionPlanner:
         """
         q_start = np.asarray(q_start, dtype=float)
         scene = Scene(self.static_boxes, blocks, self.models, self.config.block_padding, self.config.static_padding)
-        pairs = scene.checker(opening).colliding_pairs(q_start)
-        hit = {Scene.block_index(n) for pair in pairs for n in pair}
-        checker = scene.checker(opening, exclude=[b for i, b in enumerate(scene.blocks) if i in hit])
+        checker = scene.checker(opening, exclude=scene.touched(q_start, opening))
         still = checker.colliding_pairs(q_start)
         if still:
             return None, f"back off: the arm starts in contact with {still[:3]}"

@@ -291,12 +291,30 @@ class CropSet:
     def __len__(self) -> int:
         return len(self.classes)
 
+    FIELDS = ("x", "scalars", "classes", "faces", "up")
+
     @staticmethod
     def concat(parts: Sequence[CropSet]) -> CropSet:
         if not parts:
             raise PerceptionError("no crops")
-        keys = ("x", "scalars", "classes", "faces", "up")
-        return CropSet(*(np.concatenate([getattr(p, k) for p in parts]) for k in keys))
+        return CropSet(*(np.concatenate([getattr(p, k) for p in parts]) for k in CropSet.FIELDS))
+
+    @staticmethod
+    def allocate(n: int, crop: int) -> CropSet:
+        """``n`` zero crops of side ``crop``, to be filled with :meth:`put` (no concatenation at the end)."""
+        return CropSet(
+            np.zeros((n, 5, crop, crop), np.float16),
+            np.zeros((n, N_SCALARS), np.float32),
+            np.zeros(n, np.int64),
+            np.zeros(n, np.int64),
+            np.zeros((n, 2), np.float32),
+        )
+
+    def put(self, at: int, part: CropSet) -> int:
+        """Write ``part`` into rows ``at ..``; returns the row after it."""
+        for k in CropSet.FIELDS:
+            getattr(self, k)[at : at + len(part)] = getattr(part, k)
+        return at + len(part)
 
 
 def cut_crops(

@@ -65,8 +65,6 @@ def _crops(files, config, rng, jitters, min_visible, bar, label, hidden_jitters=
     whose visible fraction is under ``hidden_below`` (such boxes are where the classifier errs most).
     The crops are written into arrays allocated once for all of them (counted from the labels first), so
     the peak memory is that of the crops, not twice it."""
-    import numpy as np
-
     from megapick.dataset import label_edges, load_sample, stud_direction
     from perception.classifier import CropSet, cut_crops
     from perception.detector import height_map
@@ -76,14 +74,7 @@ def _crops(files, config, rng, jitters, min_visible, bar, label, hidden_jitters=
     total = _count(files, config, min_visible, jitters, hidden_jitters, hidden_below)
     if total == 0:
         raise PerceptionError("no crops")
-    S = config.crop
-    out = CropSet(
-        np.zeros((total, 5, S, S), np.float16),
-        np.zeros((total, 3), np.float32),
-        np.zeros(total, np.int64),
-        np.zeros(total, np.int64),
-        np.zeros((total, 2), np.float32),
-    )
+    out = CropSet.allocate(total, config.crop)
     at = 0
     task = bar.add_task(label, total=len(files))
     for f in files:
@@ -103,13 +94,7 @@ def _crops(files, config, rng, jitters, min_visible, bar, label, hidden_jitters=
                     jitters=n,
                     up=[stud_direction(b, s.camera) for b in blocks],
                 )
-                k = len(part)
-                out.x[at : at + k] = part.x
-                out.scalars[at : at + k] = part.scalars
-                out.classes[at : at + k] = part.classes
-                out.faces[at : at + k] = part.faces
-                out.up[at : at + k] = part.up
-                at += k
+                at = out.put(at, part)
         bar.advance(task)
     if at != total:
         raise PerceptionError(f"{label}: counted {total} crops from the labels, cut {at}")
