@@ -15,8 +15,8 @@ import imageio.v3 as iio
 import numpy as np
 import pybullet as p
 
-from megapick.blockbody import spawn_block
-from megapick.catalog import CATALOG, block_pose
+from megapick.model.catalog import CATALOG, block_pose
+from megapick.sim.block_bodies import spawn_block
 
 
 def render(out: Path, width: int, height: int, below: bool) -> Path:

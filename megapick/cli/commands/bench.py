@@ -1,0 +1,26 @@
+"""``megapick bench NAME``: library benchmarks (IK, MotionBenchMaker planning, timing, perception)."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import importlib.util
+
+HELP = "library benchmarks: ik, mbm, timing, perception (tables + --json)"
+BENCHES = ("ik", "mbm", "timing", "perception")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    sub = parser.add_subparsers(dest="bench", metavar="BENCH", required=True)
+    for name in BENCHES:
+        full = f"megapick.eval.bench.{name}"
+        if importlib.util.find_spec(full) is None:
+            continue
+        mod = importlib.import_module(full)
+        p = sub.add_parser(name, help=mod.HELP, description=mod.HELP)
+        mod.add_arguments(p)
+        p.set_defaults(_bench_run=mod.run)
+
+
+def run(args: argparse.Namespace) -> int:
+    return int(args._bench_run(args) or 0)

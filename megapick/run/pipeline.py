@@ -1,0 +1,561 @@
+"""The main job: one scenario run end to end, with KPIs.
+
+Flow of one block (``../shared/design.md``): capture a camera frame and detect the blocks
+(:mod:`megapick.run.perception_step`) -> the task planner picks the next block and its destination
+(:mod:`megapick.task.task_planner`) -> grasp and place poses (:mod:`megapick.task.grasps`) -> the motion segments,
+planned and timed (:mod:`megapick.task.motion`) -> executed in pybullet and verified
+(:mod:`megapick.run.executor`) -> a KPI record (:mod:`megapick.run.kpis`). A failed step is retried from a
+fresh camera frame (bounded); a block that cannot be done is recorded as failed with the reason,
+and the others are still moved. At the end every block's placement is measured again in the
+simulator: the run succeeds only when every block lies at its target.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from megapick.errors import MegapickError
+from megapick.model.catalog import CATALOG
+from megapick.model.detected_block import DetectedBlock
+from megapick.model.scenario import Scenario
+from megapick.run.executor import Executor, ExecutorConfig, StepResult
+from megapick.run.kpis import BlockRecord, RunRecord
+from megapick.run.perception_step import Perception
+from megapick.run.traces import RunTraces, TraceRecorder
+from megapick.task.grasps import yaw_symmetry
+from megapick.task.motion import MotionConfig, MotionPlan, MotionPlanner, MotionStatus
+from megapick.task.task_planner import TaskPlannerConfig, obstacles_with_memory
+from megapick.task.transfer_planners import get_planner
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    """Settings of a run.
+
+    Attributes:
+        max_retries: retries per block after a failed step (each from a fresh camera frame).
+        max_tasks: safety bound on the number of tasks in one run (per block in the layout).
+        friction_anchors: pybullet friction anchors on the finger pads and the blocks (the cell's setting,
+            ``megapick.sim.cell.FRICTION_ANCHORS``).
+        video_fps: frame rate of ``--video`` (frames per simulated second).
+        video_size: (width, height) of the video (px, multiples of 16).
+        retry_clearance: a retry after a pick that failed at the block opens the fingers this much wider than
+            the block (m; the grasp settings' 12 mm otherwise): a finger that touched the block on the way down
+            (the block's pose a few mm or degrees off, as at the far end of the table) keeps clear of it. When
+            no motion can be planned that wide (neighbours), the usual opening is tried.
+        back_off_rise: after a pick that failed at the block (the grasp did not close, the block slipped
+            on the lift), the fingers open and the tool rises this far straight up before the next frame
+            and plan (m): a retry planned from the block itself starts in contact with it and is refused.
+        executor: executor settings.
+        motion: motion settings.
+    """
+
+    max_retries: int = 2
+    retry_clearance: float = 0.022
+    back_off_rise: float = 0.08
+    max_tasks: int = 4
+    friction_anchors: bool = True
+    video_fps: float = 10.0
+    video_size: tuple[int, int] = (384, 288)
+    executor: ExecutorConfig = field(default_factory=ExecutorConfig)
+    motion: MotionConfig = field(default_factory=MotionConfig)
+
+
+@dataclass(frozen=True)
+class ProgressEvent:
+    """What the pipeline reports to a progress callback (the CLI prints it).
+
+    Attributes:
+        block: block id.
+        cls: block class.
+        phase: ``perceive``, ``plan``, a segment name (``approach`` ... ``retreat``), ``done`` or ``failed``.
+        sim_time: simulated time of the run so far (s).
+        wall_time: wall time of the run so far (s).
+        message: details (the failure reason, a timing).
+        record: the block's KPI record on ``done`` / ``failed``.
+    """
+
+    block: str
+    cls: str
+    phase: str
+    sim_time: float
+    wall_time: float
+    message: str = ""
+    record: BlockRecord | None = None
+
+
+@dataclass
+class _Attempt:
+    ok: bool
+    reason: str = ""
+    retryable: bool = True
+    release_time: float = math.nan  # sim time of the release (s)
+    motion_time: float = 0.0  # sim s from the start of the approach to the release (or to the failure)
+    collisions: int = 0
+    phases: dict[str, float] = field(default_factory=dict)
+    at_block: bool = False  # it stopped with the gripper at the block (before the transfer)
+    opening: float = math.nan  # the grasp's finger opening (m)
+
+
+def _task_planner(scenario: Any, config: Any = None) -> Any:
+    """The task planner (``config``: a ``TaskPlannerConfig`` or None), with a local work-around (see
+    ``_NeighbourAwareTaskPlanner``)."""
+    from megapick.task.task_planner import TaskPlanner
+
+    class _NeighbourAwareTaskPlanner(TaskPlanner):
+        """``TaskPlanner`` that also counts blocks placed at *other* targets as occupying a class target.
+
+        Work-around: ``megapick.task.task_planner`` (as of this writing) calls a class target free when a block it
+        placed at a neighbouring target overlaps it (the default targets of X1-Y3-Z2-FILLET and
+        X1-Y2-Z2-CHAMFER overlap by 13 mm, X2-Y2-Z2 and X1-Y4-Z1 by 10 mm), so the place descent would hit
+        that block. Here those placed blocks are handed to the destination search as blockers, which sends
+        the block to a free slot next to its target. Blocks in the target's own tower keep the stacking rule.
+        """
+
+        def _destination(self, block: Any, others: Any) -> Any:  # noqa: D401 - see the class docstring
+            placed = getattr(getattr(self, "_state", None), "placed", ())
+            t = self.targets.get(block.cls) if hasattr(self, "targets") else None
+            radius = getattr(getattr(self, "config", None), "occupied_radius", 0.02)
+            extra = []
+            if t is not None:
+                for pl in placed:
+                    if math.hypot(pl.anchor[0] - float(t.x), pl.anchor[1] - float(t.y)) <= radius:
+                        continue  # the target's own tower: stacking decides
+                    extra.append(
+                        DetectedBlock(
+                            id=pl.key, cls=pl.cls, position=np.asarray(pl.position, dtype=float), yaw=float(pl.yaw)
+                        )
+                    )
+            return super()._destination(block, [*others, *extra])
+
+    if not hasattr(TaskPlanner, "_destination"):
+        return TaskPlanner(scenario, config=config)
+    return _NeighbourAwareTaskPlanner(scenario, config=config)
+
+
+def _window_stats(recorder: TraceRecorder, t0: float, t1: float) -> tuple[float, float]:
+    """Executed joint path length (rad) and smallest sigma_min between sim times t0 and t1."""
+    t = np.asarray(recorder.t)
+    if t.size == 0:
+        return 0.0, math.nan
+    m = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
+    if m.sum() < 2:
+        return 0.0, math.nan
+    q = np.asarray(recorder.q)[m]
+    s = np.asarray(recorder.sigma)[m]
+    return float(np.linalg.norm(np.diff(q, axis=0), axis=1).sum()), float(s.min())
+
+
+class _Run:
+    """State of one run (the loop of :func:`run_scenario`)."""
+
+    def __init__(
+        self,
+        scenario: Any,
+        planner: str,
+        perception: str,
+        seed: int,
+        out_dir: Path | None,
+        gui: bool,
+        video: bool,
+        progress: Callable[[ProgressEvent], None] | None,
+        config: PipelineConfig,
+    ) -> None:
+        from megapick.sim.cell import Cell
+
+        self.t_wall0 = time.perf_counter()
+        self.scenario = scenario
+        self.spec = get_planner(planner)
+        self.perception_mode = perception
+        self.seed = int(seed)
+        self.out_dir = out_dir
+        self.progress = progress
+        self.config = config
+        self.cell = Cell.from_scenario(scenario, seed=self.seed, gui=gui, friction_anchors=config.friction_anchors)
+        self.video = None
+        try:
+            if video:
+                if out_dir is None:
+                    raise MegapickError("--video needs an output folder (--out)")
+                from megapick.sim.video import VideoRecorder
+
+                self.video = VideoRecorder(out_dir / "run.mp4", config.video_fps, *config.video_size)
+            self.sensing = Perception(perception, self.cell)
+            # with the detector, a block placed behind one placed before it (as the camera sees them) is
+            # read as part of it and cannot be retried: the order puts such blocks first
+            viewpoint = None
+            if perception == "detector":
+                viewpoint = tuple(float(c) for c in self.cell.camera.spec.position[:2])
+            self.tasks = _task_planner(scenario, TaskPlannerConfig(viewpoint=viewpoint))
+            self.motion = MotionPlanner(
+                self.spec, scenario.robot, self.cell.static_boxes(), config.motion, seed=self.seed
+            )
+            self.recorder = TraceRecorder()
+            self.executor = Executor(
+                self.cell, self.motion.robot, config.executor, self.recorder, self.video.on_step if self.video else None
+            )
+        except BaseException:
+            self.close()
+            raise
+        self.records: dict[str, BlockRecord] = {
+            bid: BlockRecord(id=bid, cls=cb.cls if isinstance(cb.cls, str) else cb.cls.name)
+            for bid, cb in self.cell.blocks.items()
+        }
+        self.done: set[str] = set()
+        self.final: dict[str, tuple[np.ndarray, float]] = {}  # id -> (target, target yaw)
+        # with the detector: the blocks put down and verified, where they were put (obstacles; see _obstacles)
+        self.put_down: list[DetectedBlock] = []
+        self.failed: dict[str, str] = {}
+        self.extras: dict[str, Any] = {"false_detections": 0, "video": None}
+
+    # --- reporting ----------------------------------------------------------------------------
+    def _emit(self, block: str, cls: str, phase: str, message: str = "", record: BlockRecord | None = None) -> None:
+        if self.progress is not None:
+            self.progress(
+                ProgressEvent(
+                    block, cls, phase, float(self.cell.sim_time), time.perf_counter() - self.t_wall0, message, record
+                )
+            )
+
+    def _fail(self, bid: str, reason: str) -> None:
+        rec = self.records[bid]
+        rec.fail(reason)
+        self.failed[bid] = reason
+        log.info("block %s failed: %s", bid, reason)
+        self._emit(bid, rec.cls, "failed", reason, rec)
+
+    # --- the loop -----------------------------------------------------------------------------
+    def loop(self) -> None:
+        self.extras["warm_up_s"] = self.motion.warm_up()
+        attempts: dict[str, int] = {}
+        wide: set[str] = set()  # blocks whose pick failed at the block: their retries open wider
+        pending_detection: dict[str, float] = {}
+        n_tasks = 0
+        while n_tasks < self.config.max_tasks * max(1, len(self.records)):
+            sensed = self.sensing.detect()
+            if self.perception_mode == "detector":
+                arm = self.motion.under_the_arm(self.cell.arm_state()[0], sensed.blocks)
+                if arm:
+                    log.info("dropped %d detection(s) where the arm is: %s", len(arm), [b.key for b in arm])
+                    self.extras["arm_detections"] = self.extras.get("arm_detections", 0) + len(arm)
+                    sensed.blocks = [b for b in sensed.blocks if all(b is not a for a in arm)]
+            for b in sensed.blocks:
+                if b.source_id in self.records and b.source_id not in self.done and b.source_id not in self.failed:
+                    rec = self.records[b.source_id]
+                    if rec.detected_class is None:
+                        rec.detected_class = b.cls
+            for b, reason in self.tasks.unplaceable(sensed.blocks):
+                if b.source_id in self.records and b.source_id not in self.done and b.source_id not in self.failed:
+                    self._fail(b.source_id, reason)
+            q_now = self.cell.arm_state()[0]
+            task = self.tasks.next_task(sensed.blocks, q_now, self.done)
+            if task is None:
+                break
+            n_tasks += 1
+            block: DetectedBlock = task.block
+            bid = block.source_id
+            if bid not in self.records:
+                # a detection with no true block behind it: nothing to move
+                self.extras["false_detections"] += 1
+                self.tasks.mark_failed(block, "false detection (no block there)")
+                continue
+            if bid in self.done or bid in self.failed:
+                self.tasks.mark_failed(block, self.failed.get(bid, "already handled"))
+                continue
+            rec = self.records[bid]
+            rec.kpi_1_1_detection_s += sensed.wall_s + pending_detection.pop(bid, 0.0)
+            rec.phases["perception_render"] = rec.phases.get("perception_render", 0.0) + sensed.render_s
+            rec.stack_level = int(task.stack_level)
+            rec.target_position = tuple(float(v) for v in task.target_position)
+            rec.target_yaw = float(task.target_yaw)
+            self._emit(bid, rec.cls, "perceive", f"{sensed.wall_s * 1000:.1f} ms")
+            others = self._obstacles(sensed.blocks, block)
+            attempt = self._attempt(bid, block, others, task, self.config.retry_clearance if bid in wide else None)
+            if attempt.ok:
+                self.done.add(bid)
+                self.final[bid] = (np.asarray(task.target_position, dtype=float), float(task.target_yaw))
+                if self.perception_mode == "detector":
+                    self.put_down.append(
+                        DetectedBlock(
+                            None,
+                            block.cls,
+                            self.final[bid][0].copy(),
+                            self.final[bid][1],
+                            "upright",
+                            1.0,
+                            source_id=bid,
+                        )
+                    )
+                meas = self.executor.measure_placement(
+                    bid, task.target_position, task.target_yaw, yaw_symmetry(CATALOG[rec.cls])
+                )
+                self.tasks.record_placed(task, meas.position, meas.yaw)
+                self._emit(bid, rec.cls, "done", f"{rec.kpi_1_2_move_s:.2f} s", rec)
+                continue
+            if attempt.at_block:
+                self._back_off(bid, [block, *others], attempt.opening)
+                wide.add(bid)
+            attempts[bid] = attempts.get(bid, 0) + 1
+            if not attempt.retryable or attempts[bid] > self.config.max_retries:
+                self.tasks.mark_failed(block, attempt.reason)
+                self._fail(bid, attempt.reason)
+                continue
+            rec.retries += 1
+            self.extras.setdefault("retry_reasons", {}).setdefault(bid, []).append(attempt.reason)
+            self._emit(bid, rec.cls, "retry", attempt.reason)
+            log.info("block %s: retry %d after: %s", bid, rec.retries, attempt.reason)
+
+    def _obstacles(self, detected: list[DetectedBlock], block: DetectedBlock) -> list[DetectedBlock]:
+        """The blocks the motion for ``block`` must avoid. With the detector, the blocks put down so far
+        are taken where the robot put them, and a detection lying on one of them is dropped: right after
+        a place the frame is taken with the gripper over the target area, and it hides the targets' blocks
+        or is seen as one (a finger was once read as a lying 1x4, a twin-fillet beside it as upside down
+        and 24 mm off, and the next place was refused for colliding with them)."""
+        if self.perception_mode != "detector":
+            return [b for b in detected if b is not block]
+        return obstacles_with_memory(detected, block, self.put_down)
+
+    def _back_off(self, bid: str, blocks: list[DetectedBlock], opening: float) -> None:
+        """Open the fingers and rise straight up clear of the block after a pick that failed at it."""
+        rec = self.records[bid]
+        ex = self.executor
+        t0 = self.cell.sim_time
+        body = self.cell.blocks[bid].body
+        ex.allowed_bodies.add(body)  # the fingers leave the block they were on: not a collision
+        opened = ex.open_gripper(opening)
+        seg, why = self.motion.back_off(self.cell.arm_state()[0], blocks, opening, self.config.back_off_rise)
+        if seg is None:
+            log.info("block %s: no back-off (%s); the next plan starts where the arm is", bid, why)
+        else:
+            self._emit(bid, rec.cls, "back off", f"{seg.duration:.2f} s")
+            res = ex.run(seg.trajectory)
+            rec.collisions += res.collisions
+            if not res.ok:
+                log.info("block %s: back-off: %s", bid, res.reason)
+        ex.allowed_bodies.discard(body)
+        if not opened.ok:
+            log.info("block %s: back-off: %s", bid, opened.reason)
+        dt = self.cell.sim_time - t0
+        rec.kpi_1_2_motion_s += dt
+        rec.phases["back_off"] = rec.phases.get("back_off", 0.0) + dt
+        self.extras["back_offs"] = self.extras.get("back_offs", 0) + 1
+
+    def _attempt(
+        self, bid: str, block: DetectedBlock, others: list[DetectedBlock], task: Any, clearance: float | None = None
+    ) -> _Attempt:
+        rec = self.records[bid]
+        q_now = self.cell.arm_state()[0]
+        self._emit(bid, rec.cls, "plan")
+        plan = self.motion.plan(q_now, block, others, task.target_position, task.target_yaw, clearance)
+        if not plan.ok and clearance is not None:
+            log.info("block %s: no plan with the wider opening (%s); the usual one", bid, plan.reason)
+            rec.kpi_1_2_planning_s += plan.planning_s
+            plan = self.motion.plan(q_now, block, others, task.target_position, task.target_yaw)
+        rec.kpi_1_2_planning_s += plan.planning_s
+        for k, v in plan.timings.items():
+            rec.phases[f"plan_{k}"] = rec.phases.get(f"plan_{k}", 0.0) + v
+        if not plan.ok:
+            retryable = not (
+                plan.status is MotionStatus.NO_GRASP and plan.grasp is not None and plan.grasp.status.name == "NO_PLACE"
+            )
+            self._emit(bid, rec.cls, "plan", f"failed: {plan.reason}")
+            return _Attempt(False, f"planning failed: {plan.reason}", retryable)
+        self._emit(bid, rec.cls, "plan", f"{plan.planning_s:.2f} s, {plan.motion_time:.2f} s of motion")
+        t0 = self.cell.sim_time
+        result = self._execute(bid, plan, task)
+        rec.kpi_1_2_motion_s += result.motion_time
+        rec.collisions += result.collisions
+        for k, v in result.phases.items():
+            rec.phases[k] = rec.phases.get(k, 0.0) + v
+        length, sig = _window_stats(self.recorder, t0, self.cell.sim_time)
+        rec.path_length_rad += length
+        if not math.isnan(sig):
+            rec.min_sigma = sig if math.isnan(rec.min_sigma) else min(rec.min_sigma, sig)
+        return result
+
+    def _execute(self, bid: str, plan: MotionPlan, task: Any) -> _Attempt:
+        """Run the plan's segments in the cell, verifying the grasp and the placement."""
+        ex = self.executor
+        cell = self.cell
+        rec = self.records[bid]
+        body = cell.blocks[bid].body
+        sym = yaw_symmetry(CATALOG[rec.cls])
+        tol = self.scenario.tolerances
+        force = float(getattr(self.scenario.robot, "gripper_force", 20.0))
+        width = plan.grasp.pick.candidate.width
+        t_start = cell.sim_time
+        out = _Attempt(False, opening=plan.grasp.pick.candidate.opening)
+        snap: dict[str, Any] = {}
+
+        def stop(reason: str, retryable: bool = True) -> _Attempt:
+            out.ok, out.reason, out.retryable = False, reason, retryable
+            out.motion_time = cell.sim_time - t_start if math.isnan(out.release_time) else out.release_time - t_start
+            ex.allowed_bodies.discard(body)
+            ex.event(bid, "end")
+            return out
+
+        for seg in plan.segments:
+            ex.event(bid, seg.name)
+            self._emit(bid, rec.cls, seg.name, f"{seg.duration:.2f} s" if seg.trajectory is not None else "")
+            ts = cell.sim_time
+            res: StepResult
+            if seg.trajectory is None and seg.gripper == "close":
+                ex.allowed_bodies.add(body)
+                res = ex.close_gripper(force, expected_width=width)
+                p, _ = cell.block_pose(bid)
+                snap = {"z": float(p[2]), "tcp_z": float(cell.tcp_pose()[2, 3]), "T": ex.block_in_tcp(bid)}
+            elif seg.trajectory is None and seg.gripper == "open":
+                res = ex.release(seg.opening)
+                out.release_time = cell.sim_time
+            else:
+                if seg.gripper == "open":
+                    cell.gripper.open(seg.opening)  # the fingers open while the arm moves
+                res = ex.run(seg.trajectory, settle=seg.settle)
+            out.phases[seg.name] = out.phases.get(seg.name, 0.0) + (cell.sim_time - ts)
+            out.collisions += res.collisions
+            out.at_block = seg.name in ("descend", "close", "lift")
+            if not res.ok:
+                return stop(f"{seg.name}: {res.reason}")
+            if seg.name == "approach" and seg.gripper == "open" and seg.settle:
+                wait = ex.open_gripper(seg.opening)  # usually done already
+                if not wait.ok:
+                    return stop(f"approach: {wait.reason}")
+            if seg.name == "lift":
+                held = ex.verify_held(bid, snap["z"], snap["tcp_z"], snap["T"])
+                if not held.ok:
+                    return stop(f"lift: {held.reason}")
+                out.at_block = False
+        ex.allowed_bodies.discard(body)
+        ex.event(bid, "end")
+        ex.hold(self.config.executor.release_settle_time)
+        placed, meas = ex.verify_placed(bid, task.target_position, task.target_yaw, sym, tol.position, tol.yaw)
+        rec.placement_error_m = meas.position_error
+        rec.yaw_error_rad = meas.yaw_error
+        rec.final_position = tuple(float(v) for v in meas.position)
+        rec.final_yaw = meas.yaw
+        out.motion_time = out.release_time - t_start
+        if not placed.ok:
+            return stop(f"release: {placed.reason}")
+        out.ok = True
+        return out
+
+    # --- the end ------------------------------------------------------------------------------
+    def finish(self) -> RunRecord:
+        sym = {bid: yaw_symmetry(CATALOG[r.cls]) for bid, r in self.records.items()}
+        tol = self.scenario.tolerances
+        for bid, rec in self.records.items():
+            if bid in self.done:
+                target, yaw = self.final[bid]
+                m = self.executor.measure_placement(bid, target, yaw, sym[bid])
+                rec.placement_error_m, rec.yaw_error_rad = m.position_error, m.yaw_error
+                rec.final_position, rec.final_yaw = tuple(float(v) for v in m.position), m.yaw
+                if m.position_error > tol.position or m.yaw_error > tol.yaw or abs(m.z_error) > 0.01:
+                    rec.fail(
+                        f"moved after placement: {m.position_error * 1000:.1f} mm, "
+                        f"yaw {math.degrees(m.yaw_error):.1f} deg off"
+                    )
+                else:
+                    rec.success = True
+            elif bid not in self.failed:
+                retried = self.extras.get("retry_reasons", {}).get(bid)
+                if rec.detected_class is None:
+                    reason = "never detected"
+                elif retried:
+                    # the retry never came: after the last attempt no task was given for the block (it was
+                    # not detected again, or not as a block to move)
+                    reason = f"no retry was possible (not detected again as a block to move) after: {retried[-1]}"
+                else:
+                    reason = "not moved (no task was given for it)"
+                rec.fail(reason)
+        run = RunRecord(
+            scenario=self.scenario.name,
+            planner=self.spec.name,
+            perception=self.perception_mode,
+            seed=self.seed,
+            blocks_total=len(self.records),
+            sim_time_s=float(self.cell.sim_time),
+            wall_time_s=time.perf_counter() - self.t_wall0,
+            blocks=list(self.records.values()),
+            extras=dict(self.extras),
+        )
+        run.extras["collisions"] = [
+            {"t": round(t, 3), "link": link, "with": other} for t, link, other in self.executor.collision_log
+        ]
+        return run
+
+    def close(self) -> None:
+        if getattr(self, "video", None) is not None:
+            try:
+                self.extras["video"] = str(self.video.close())
+            except Exception as exc:  # noqa: BLE001 - a broken video must not lose the KPIs
+                log.warning("video could not be finished: %s", exc)
+            self.video = None
+        self.cell.close()
+
+
+def run_traced(
+    scenario: Scenario,
+    *,
+    planner: str | None = None,
+    perception: str | None = None,
+    seed: int | None = None,
+    out_dir: str | Path | None = None,
+    gui: bool = False,
+    video: bool = False,
+    progress: Callable[[ProgressEvent], None] | None = None,
+    config: PipelineConfig | None = None,
+) -> tuple[RunRecord, RunTraces]:
+    """Run a scenario end to end and record its KPIs and traces (``kpis.json`` into ``out_dir`` if given).
+
+    Args:
+        scenario: a ``megapick.model.scenario.Scenario``.
+        planner: planner name (``megapick.task.transfer_planners.PLANNERS``); default the scenario's.
+        perception: ``"oracle"`` or ``"detector"``; default the scenario's.
+        seed: layout and planning seed; default the scenario's.
+        out_dir: folder for ``kpis.json`` (and ``run.mp4``); nothing is written if ``None``.
+        gui: show pybullet's viewer.
+        video: record ``out_dir/run.mp4`` from the overview camera.
+        progress: called with a :class:`ProgressEvent` at every phase of every block.
+        config: pipeline settings.
+
+    Returns:
+        The run's KPI record (``record.success`` is true only when every block was measured at its target)
+        and its joint traces (what :func:`megapick.eval.report.write_report` plots).
+
+    Raises:
+        MegapickError: unknown planner or perception mode, or a cell that cannot be built.
+    """
+    planner = planner or getattr(scenario, "planner", "rrtconnect")
+    perception = perception or getattr(scenario, "perception", "oracle")
+    seed = int(scenario.seed if seed is None else seed)
+    get_planner(planner)
+    out = Path(out_dir) if out_dir is not None else None
+    config = config or PipelineConfig()
+    run = _Run(scenario, planner, perception, seed, out, gui, video, progress, config)
+    try:
+        run.loop()
+        record = run.finish()
+    finally:
+        run.close()
+    record.extras["video"] = run.extras.get("video")
+    record.wall_time_s = time.perf_counter() - run.t_wall0
+    traces = run.recorder.traces()
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        record.to_json(out / "kpis.json")
+    return record, traces
+
+
+def run_scenario(scenario: Scenario, **kwargs: Any) -> RunRecord:
+    """:func:`run_traced` without the traces: the run's KPI record (same arguments)."""
+    return run_traced(scenario, **kwargs)[0]
