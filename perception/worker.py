@@ -258,12 +258,9 @@ def _serve() -> None:
                 return
         msg = msgs.pop(0)
         if msg[0] == "init":
-            try:
-                import cv2
+            import cv2
 
-                cv2.setNumThreads(1)
-            except ImportError:  # pragma: no cover - OpenCV is a dependency
-                pass
+            cv2.setNumThreads(1)
             try:
                 fn = pickle.loads(msg[1])
             except Exception as exc:  # noqa: BLE001 - reported to the caller, which goes on alone

@@ -33,18 +33,58 @@ class PlannerSpec:
 
 
 _SPECS = (
-    PlannerSpec("rrtconnect", "RRTConnect", False, "bidirectional RRT (Kuffner & LaValle 2000); first solution"),
-    PlannerSpec("rrt", "RRT", False, "rapidly-exploring random tree (LaValle 1998); first solution"),
-    PlannerSpec("rrtstar", "RRTstar", True, "RRT* (Karaman & Frazzoli 2011); asymptotically optimal"),
-    PlannerSpec("informedrrtstar", "InformedRRTstar", True, "Informed RRT* (Gammell et al. 2014)"),
-    PlannerSpec("sorrtstar", "SORRTstar", True, "sorted Informed RRT* (Gammell et al. 2018)"),
-    PlannerSpec("bitstar", "BITstar", True, "Batch Informed Trees (Gammell et al. 2015)"),
-    PlannerSpec("aorrtc", "AORRTC", True, "asymptotically optimal RRT-Connect (Wilson et al. 2025)"),
-    PlannerSpec("prm", "PRM", True, "probabilistic roadmap (Kavraki et al. 1996); grows for the whole budget"),
-    PlannerSpec("prmstar", "PRMstar", True, "PRM* (Karaman & Frazzoli 2011)"),
-    PlannerSpec("kpiece", "KPIECE1", False, "KPIECE (Sucan & Kavraki 2009); first solution"),
-    PlannerSpec("bkpiece", "BKPIECE1", False, "bidirectional KPIECE; first solution"),
-    PlannerSpec("lbkpiece", "LBKPIECE1", False, "lazy bidirectional KPIECE; first solution"),
+    PlannerSpec(
+        name="rrtconnect",
+        ompl_class="RRTConnect",
+        optimal=False,
+        description="bidirectional RRT (Kuffner & LaValle 2000); first solution",
+    ),
+    PlannerSpec(
+        name="rrt",
+        ompl_class="RRT",
+        optimal=False,
+        description="rapidly-exploring random tree (LaValle 1998); first solution",
+    ),
+    PlannerSpec(
+        name="rrtstar",
+        ompl_class="RRTstar",
+        optimal=True,
+        description="RRT* (Karaman & Frazzoli 2011); asymptotically optimal",
+    ),
+    PlannerSpec(
+        name="informedrrtstar",
+        ompl_class="InformedRRTstar",
+        optimal=True,
+        description="Informed RRT* (Gammell et al. 2014)",
+    ),
+    PlannerSpec(
+        name="sorrtstar", ompl_class="SORRTstar", optimal=True, description="sorted Informed RRT* (Gammell et al. 2018)"
+    ),
+    PlannerSpec(
+        name="bitstar", ompl_class="BITstar", optimal=True, description="Batch Informed Trees (Gammell et al. 2015)"
+    ),
+    PlannerSpec(
+        name="aorrtc",
+        ompl_class="AORRTC",
+        optimal=True,
+        description="asymptotically optimal RRT-Connect (Wilson et al. 2025)",
+    ),
+    PlannerSpec(
+        name="prm",
+        ompl_class="PRM",
+        optimal=True,
+        description="probabilistic roadmap (Kavraki et al. 1996); grows for the whole budget",
+    ),
+    PlannerSpec(name="prmstar", ompl_class="PRMstar", optimal=True, description="PRM* (Karaman & Frazzoli 2011)"),
+    PlannerSpec(
+        name="kpiece", ompl_class="KPIECE1", optimal=False, description="KPIECE (Sucan & Kavraki 2009); first solution"
+    ),
+    PlannerSpec(
+        name="bkpiece", ompl_class="BKPIECE1", optimal=False, description="bidirectional KPIECE; first solution"
+    ),
+    PlannerSpec(
+        name="lbkpiece", ompl_class="LBKPIECE1", optimal=False, description="lazy bidirectional KPIECE; first solution"
+    ),
 )
 
 PLANNERS: dict[str, PlannerSpec] = {s.name: s for s in _SPECS}

@@ -10,13 +10,12 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import importlib.util
 import logging
 import sys
 
 from megapick.errors import MegapickError
 
-# sub-command -> module in megapick.cli.commands (modules that do not exist yet are skipped)
+# sub-command -> module in megapick.cli.commands
 COMMANDS = {
     "list": "list_",
     "render": "render",
@@ -31,10 +30,10 @@ COMMANDS = {
 
 
 def _user_errors() -> tuple[type[BaseException], ...]:
-    errors: list[type[BaseException]] = [MegapickError]
-    for mod, name in (("planning.errors", "PlanningError"), ("perception.errors", "PerceptionError")):
-        errors.append(getattr(importlib.import_module(mod), name))
-    return tuple(errors)
+    from perception.errors import PerceptionError
+    from planning.errors import PlanningError
+
+    return (MegapickError, PlanningError, PerceptionError)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -44,10 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--debug", action="store_true", help="show tracebacks and debug logs")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, module in COMMANDS.items():
-        full = f"megapick.cli.commands.{module}"
-        if importlib.util.find_spec(full) is None:
-            continue
-        mod = importlib.import_module(full)
+        mod = importlib.import_module(f"megapick.cli.commands.{module}")
         p = sub.add_parser(name, help=mod.HELP, description=mod.HELP)
         mod.add_arguments(p)
         p.set_defaults(_run=mod.run)
@@ -60,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(
         level=logging.DEBUG if args.debug else logging.WARNING, format="%(levelname)s %(name)s: %(message)s"
     )
-    if not getattr(args, "_run", None):
+    if args.command is None:
         parser.print_help()
         return 2
     try:

@@ -58,7 +58,7 @@ def resting_from_rotation(cls_name: str, rotation: np.ndarray) -> tuple[str, flo
     R = np.asarray(rotation, dtype=float)
     up_in_block = R.T @ np.array([0.0, 0.0, 1.0])
     cls = CATALOG.get(cls_name)
-    poses = getattr(cls, "resting_poses", None) if cls is not None else None
+    poses = cls.resting_poses if cls is not None else None
     if poses:
         best, best_dot = None, -2.0
         for pose in poses:

@@ -23,11 +23,11 @@ import numpy as np
 from megapick.errors import MegapickError
 from megapick.model.catalog import CATALOG
 from megapick.model.detected_block import DetectedBlock, resting_from_rotation
+from megapick.model.scenario import PERCEPTION_MODES
 from megapick.model.workcell import TABLE_TOP_Z, table_area
 
 log = logging.getLogger(__name__)
 
-MODES = ("oracle", "detector")
 ASSOCIATION_RADIUS = 0.04  # m: a detector estimate farther than this from every true block has no source id
 
 
@@ -61,25 +61,19 @@ class Perception:
         noise: add the scenario's depth noise to the frame.
 
     Raises:
-        MegapickError: unknown mode, or detector mode without the perception package's detector.
+        MegapickError: unknown mode, or detector mode whose networks cannot be loaded.
     """
 
     def __init__(self, mode: str, cell: Any, *, capture: bool = True, noise: bool = True) -> None:
-        if mode not in MODES:
-            raise MegapickError(f"unknown perception mode {mode!r}; known modes: {', '.join(MODES)}")
+        if mode not in PERCEPTION_MODES:
+            raise MegapickError(f"unknown perception mode {mode!r}; known modes: {', '.join(PERCEPTION_MODES)}")
         self.mode = mode
         self.cell = cell
         self.capture = capture
         self.noise = noise
         self._detector = None
         if mode == "detector":
-            try:
-                from perception.blocks import BlockPerception  # type: ignore[import-not-found]
-            except ImportError as exc:
-                raise MegapickError(
-                    "perception mode 'detector' needs perception.blocks.BlockPerception, which is not available "
-                    f"({exc}); use --perception oracle"
-                ) from exc
+            from perception.blocks import BlockPerception
             from perception.errors import PerceptionError
 
             dims = {name: tuple(float(v) for v in c.size) for name, c in CATALOG.items()}
@@ -97,7 +91,7 @@ class Perception:
         if self.capture or self.mode == "detector":
             t0 = time.perf_counter()
             frame = self.cell.camera.capture(noise=self.noise)
-            render_s = float(getattr(frame, "render_s", time.perf_counter() - t0))
+            render_s = frame.render_s
         t0 = time.perf_counter()
         blocks = self._oracle() if self.mode == "oracle" else self._detect(frame)
         wall_s = time.perf_counter() - t0

@@ -32,7 +32,7 @@ from megapick.run.perception_step import Perception
 from megapick.run.traces import RunTraces, TraceRecorder
 from megapick.task.grasps import yaw_symmetry
 from megapick.task.motion import MotionConfig, MotionPlan, MotionPlanner, MotionStatus
-from megapick.task.task_planner import TaskPlannerConfig, obstacles_with_memory
+from megapick.task.task_planner import TaskPlanner, TaskPlannerConfig, obstacles_with_memory
 from megapick.task.transfer_planners import get_planner
 
 log = logging.getLogger(__name__)
@@ -107,42 +107,6 @@ class _Attempt:
     opening: float = math.nan  # the grasp's finger opening (m)
 
 
-def _task_planner(scenario: Any, config: Any = None) -> Any:
-    """The task planner (``config``: a ``TaskPlannerConfig`` or None), with a local work-around (see
-    ``_NeighbourAwareTaskPlanner``)."""
-    from megapick.task.task_planner import TaskPlanner
-
-    class _NeighbourAwareTaskPlanner(TaskPlanner):
-        """``TaskPlanner`` that also counts blocks placed at *other* targets as occupying a class target.
-
-        Work-around: ``megapick.task.task_planner`` (as of this writing) calls a class target free when a block it
-        placed at a neighbouring target overlaps it (the default targets of X1-Y3-Z2-FILLET and
-        X1-Y2-Z2-CHAMFER overlap by 13 mm, X2-Y2-Z2 and X1-Y4-Z1 by 10 mm), so the place descent would hit
-        that block. Here those placed blocks are handed to the destination search as blockers, which sends
-        the block to a free slot next to its target. Blocks in the target's own tower keep the stacking rule.
-        """
-
-        def _destination(self, block: Any, others: Any) -> Any:  # noqa: D401 - see the class docstring
-            placed = getattr(getattr(self, "_state", None), "placed", ())
-            t = self.targets.get(block.cls) if hasattr(self, "targets") else None
-            radius = getattr(getattr(self, "config", None), "occupied_radius", 0.02)
-            extra = []
-            if t is not None:
-                for pl in placed:
-                    if math.hypot(pl.anchor[0] - float(t.x), pl.anchor[1] - float(t.y)) <= radius:
-                        continue  # the target's own tower: stacking decides
-                    extra.append(
-                        DetectedBlock(
-                            id=pl.key, cls=pl.cls, position=np.asarray(pl.position, dtype=float), yaw=float(pl.yaw)
-                        )
-                    )
-            return super()._destination(block, [*others, *extra])
-
-    if not hasattr(TaskPlanner, "_destination"):
-        return TaskPlanner(scenario, config=config)
-    return _NeighbourAwareTaskPlanner(scenario, config=config)
-
-
 def _window_stats(recorder: TraceRecorder, t0: float, t1: float) -> tuple[float, float]:
     """Executed joint path length (rad) and smallest sigma_min between sim times t0 and t1."""
     t = np.asarray(recorder.t)
@@ -196,7 +160,7 @@ class _Run:
             viewpoint = None
             if perception == "detector":
                 viewpoint = tuple(float(c) for c in self.cell.camera.spec.position[:2])
-            self.tasks = _task_planner(scenario, TaskPlannerConfig(viewpoint=viewpoint))
+            self.tasks = TaskPlanner(scenario, config=TaskPlannerConfig(viewpoint=viewpoint))
             self.motion = MotionPlanner(
                 self.spec, scenario.robot, self.cell.static_boxes(), config.motion, seed=self.seed
             )
@@ -391,7 +355,7 @@ class _Run:
         body = cell.blocks[bid].body
         sym = yaw_symmetry(CATALOG[rec.cls])
         tol = self.scenario.tolerances
-        force = float(getattr(self.scenario.robot, "gripper_force", 20.0))
+        force = float(self.scenario.robot.gripper_force)
         width = plan.grasp.pick.candidate.width
         t_start = cell.sim_time
         out = _Attempt(False, opening=plan.grasp.pick.candidate.opening)
@@ -494,7 +458,7 @@ class _Run:
         return run
 
     def close(self) -> None:
-        if getattr(self, "video", None) is not None:
+        if self.video is not None:
             try:
                 self.extras["video"] = str(self.video.close())
             except Exception as exc:  # noqa: BLE001 - a broken video must not lose the KPIs
@@ -535,8 +499,8 @@ def run_traced(
     Raises:
         MegapickError: unknown planner or perception mode, or a cell that cannot be built.
     """
-    planner = planner or getattr(scenario, "planner", "rrtconnect")
-    perception = perception or getattr(scenario, "perception", "oracle")
+    planner = planner or scenario.planner
+    perception = perception or scenario.perception
     seed = int(scenario.seed if seed is None else seed)
     get_planner(planner)
     out = Path(out_dir) if out_dir is not None else None

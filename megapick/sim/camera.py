@@ -35,7 +35,6 @@ import numpy as np
 import pybullet as p
 
 from megapick.errors import MegapickError
-from megapick.model import workcell
 from megapick.model.scenario import CameraSpec
 from megapick.model.scenario import table_region as scenario_table_region
 from perception.camera import CameraModel
@@ -314,7 +313,7 @@ class SimCamera:
             self.sensor = model
             self.region = (0, 0, model.width, model.height)
             self._model = model
-        self.renderer = attach_renderer(client, str(getattr(self.spec, "renderer", "auto")))
+        self.renderer = attach_renderer(client, self.spec.renderer)
         self._tiles = render_tiles(self._model, self.renderer)
         self._frames = 0
         log.debug(
@@ -407,7 +406,7 @@ class SimCamera:
     def noisy_depth(self, depth: np.ndarray) -> np.ndarray:
         """Stereo-like depth noise: sigma = depth_noise * z**2, holes at edges, dropouts, min range."""
         z = np.asarray(depth, dtype=np.float32)
-        sigma0 = np.float32(getattr(self.spec, "depth_noise", workcell.CAMERA_DEPTH_NOISE))
+        sigma0 = np.float32(self.spec.depth_noise)
         out = z + self.rng.standard_normal(z.shape, dtype=np.float32) * (sigma0 * z * z)
         u = self.rng.random(z.shape, dtype=np.float32)  # one draw decides both kinds of hole
         drop = (u < DROPOUT) | ((u < EDGE_DROP) & depth_edges(z, EDGE_JUMP))

@@ -23,7 +23,16 @@ from megapick.errors import AssetError, MegapickError
 from megapick.model import workcell
 from megapick.model.catalog import CATALOG
 from megapick.sim.block_bodies import spawn_block
-from megapick.sim.camera import CameraSpec, Frame, SimCamera, attach_renderer, overview_model, quiet, release_client
+from megapick.sim.camera import (
+    CameraSpec,
+    Frame,
+    SimCamera,
+    attach_renderer,
+    default_spec,
+    overview_model,
+    quiet,
+    release_client,
+)
 from megapick.sim.gripper import Gripper, GripperWait
 
 log = logging.getLogger(__name__)
@@ -129,7 +138,7 @@ class Cell:
         self.rng = np.random.default_rng(seed)
         c = self.client
         # the EGL plugin only sees visual shapes created after it loads: attach it first
-        attach_renderer(c, str(getattr(camera, "renderer", "auto")) if camera is not None else "auto")
+        attach_renderer(c, camera.renderer if camera is not None else "auto")
         p.setGravity(0, 0, -GRAVITY, physicsClientId=c)
         p.setTimeStep(self.time_step, physicsClientId=c)
         if gui:
@@ -228,8 +237,9 @@ class Cell:
         It lies wholly behind the optical centre, so the camera's own near plane clips it.
         """
         c = self.client
-        pos = np.asarray(getattr(spec, "position", workcell.CAMERA_POSITION), dtype=float)
-        R = np.asarray(getattr(spec, "rotation", workcell.camera_rotation()), dtype=float)
+        spec = spec if spec is not None else default_spec()
+        pos = np.asarray(spec.position, dtype=float)
+        R = np.asarray(spec.rotation, dtype=float)
         center = pos + R @ np.array([0.06, 0.0, -0.02])  # left lens: 6 cm left of the housing's centre
         vis = p.createVisualShape(
             p.GEOM_BOX, halfExtents=[0.0875, 0.0165, 0.015], rgbaColor=[0.1, 0.1, 0.1, 1.0], physicsClientId=c
@@ -251,7 +261,7 @@ class Cell:
             raise MegapickError(
                 f"block {placement.id!r}: position (3,) and rotation (3, 3) needed, got {pos.shape}, {R.shape}"
             )
-        color = tuple(placement.color) if getattr(placement, "color", None) is not None else (0.8, 0.2, 0.2, 1.0)
+        color = tuple(placement.color) if placement.color is not None else (0.8, 0.2, 0.2, 1.0)
         body = spawn_block(
             self.client, cls, pos, R, color=color, friction=BLOCK_FRICTION, friction_anchor=self.friction_anchors
         )

@@ -208,7 +208,7 @@ def grasp_offset(cls: BlockClass, config: GraspConfig | None = None) -> float:
     if cls.shape == "chamfer":  # the slope reaches the top at y = 0
         return PAD_HALF_WIDTH + margin
     if cls.shape == "fillet" and cls.nx == 1:  # the long arc reaches the top at y = FILLET_LONG_END_Y
-        return float(getattr(cat, "FILLET_LONG_END_Y", 0.006)) + PAD_HALF_WIDTH + margin + 0.002
+        return cat.FILLET_LONG_END_Y + PAD_HALF_WIDTH + margin + 0.002
     return 0.0
 
 
@@ -362,11 +362,9 @@ class GraspPlanner:
         first = self._refined.get(key, "unset")
         if isinstance(first, str):
             first = None
-            refine = getattr(self.ik, "refine", None)
-            if refine is not None:
-                r = refine(T, q_seed)
-                if r.ok and r.q is not None and self.same_branch(q_seed, r.q):
-                    first = (np.asarray(r.q, dtype=float), self.robot.sigma_min(r.q))
+            r = self.ik.refine(T, q_seed)
+            if r.ok and r.q is not None and self.same_branch(q_seed, r.q):
+                first = (np.asarray(r.q, dtype=float), self.robot.sigma_min(r.q))
             self._refined[key] = first
         if first is not None:
             seen.append(first[0])
@@ -406,11 +404,9 @@ class GraspPlanner:
         The straight descent between the two must not cross a singularity, so a solution on another branch
         (e.g. the wrist flipped) counts as none.
         """
-        refine = getattr(self.ik, "refine", None)
-        if refine is not None:
-            r = refine(T, q_seed)
-            if r.ok and r.q is not None and self.same_branch(q_seed, r.q):
-                return np.asarray(r.q, dtype=float), self.robot.sigma_min(r.q)
+        r = self.ik.refine(T, q_seed)
+        if r.ok and r.q is not None and self.same_branch(q_seed, r.q):
+            return np.asarray(r.q, dtype=float), self.robot.sigma_min(r.q)
         r = self.ik.solve(T, q_current=q_seed)
         if not r.ok or r.q is None or not self.same_branch(q_seed, r.q):
             return None, 0.0

@@ -39,7 +39,7 @@ from megapick.model.catalog import CATALOG
 from megapick.model.detected_block import DetectedBlock
 from megapick.model.geometry import pose, rot_z
 from megapick.task.grasps import GraspChoice, GraspConfig, GraspPlanner, above, same_branch
-from megapick.task.transfer_planners import PlannerSpec
+from megapick.task.transfer_planners import TransferPlanner
 
 log = logging.getLogger(__name__)
 
@@ -347,7 +347,7 @@ class MotionPlanner:
 
     def __init__(
         self,
-        spec: PlannerSpec,
+        spec: TransferPlanner,
         robot_limits: Any,
         static_boxes: Sequence[Any],
         config: MotionConfig | None = None,

@@ -33,29 +33,21 @@ import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import Any, Protocol
 
 import numpy as np
 
+from megapick import ROBOT_SRDF, ROBOT_URDF, TCP_FRAME
 from megapick.errors import MegapickError
 from megapick.model.catalog import BODY_Z2, CATALOG, SHELL, STACK_PITCH_Z2, STUD_HEIGHT, BlockClass
+from megapick.model.detected_block import DetectedBlock
 from megapick.model.geometry import Footprint, wrap_angle
-from megapick.model.workcell import BASE_KEEP_OUT_CENTER, BASE_KEEP_OUT_RADIUS, LEDGE, TABLE, TABLE_TOP_Z
+from megapick.model.scenario import Scenario, TargetSpec
+from megapick.model.workcell import BASE_KEEP_OUT_CENTER, BASE_KEEP_OUT_RADIUS, LEDGE, TABLE, TABLE_TOP_Z, Box
+from planning.robot import RobotModel
 
 log = logging.getLogger(__name__)
 
 STACK_INTERFERENCE = STACK_PITCH_Z2 - BODY_Z2  # m: studs sink into the hollow underside except for this gap
-
-
-class BlockLike(Protocol):
-    """What the planner needs of a detection (``megapick.run.perception_step.DetectedBlock`` fits)."""
-
-    id: str | None
-    cls: str
-    position: np.ndarray
-    yaw: float
-    resting: str
-    confidence: float
 
 
 class TargetKind(Enum):
@@ -135,7 +127,7 @@ class Task:
         list_length: the same travel in detection (list) order, for comparison (m).
     """
 
-    block: Any
+    block: DetectedBlock
     target_position: np.ndarray
     target_yaw: float
     stack_level: int
@@ -162,28 +154,18 @@ class PlacedBlock:
     anchor: tuple[float, float]  # xy of the stack it belongs to (the target or the slot)
 
 
-def block_key(block: Any) -> str:
-    """Stable name of a detection: ``key`` if it has one, else ``id``, else class and position."""
-    k = getattr(block, "key", None)
-    if isinstance(k, str) and k:
-        return k
-    if getattr(block, "id", None):
-        return str(block.id)
-    x, y = np.asarray(block.position, dtype=float)[:2]
-    return f"{block.cls}@{x:.3f},{y:.3f}"
+def block_key(block: DetectedBlock | PlacedBlock) -> str:
+    """Stable name of a detection or a placed block (``DetectedBlock.key``: the id, else the source id,
+    else class and position)."""
+    return block.key
 
 
-def _keys(block: Any) -> set[str]:
-    out = {block_key(block)}
-    for attr in ("id", "source_id"):
-        v = getattr(block, attr, None)
-        if v:
-            out.add(str(v))
-    return out
+def _keys(block: DetectedBlock) -> set[str]:
+    return {k for k in (block.key, block.id, block.source_id) if k}
 
 
 # --- 2-D geometry of footprints -----------------------------------------------------------------
-def _box_footprint(box: Any) -> Footprint:
+def _box_footprint(box: Box) -> Footprint:
     lo, hi = box.lower, box.upper
     return Footprint((lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, hi[0] - lo[0], hi[1] - lo[1], 0.0)
 
@@ -197,7 +179,7 @@ def _footprint(cls: BlockClass | None, x: float, y: float, yaw: float, resting: 
         return Footprint(x, y, 0.063, 0.063, yaw)  # unknown class: the widest footprint
     sx, sy, _ = cls.size
     pose = None
-    if resting != "upright" and hasattr(cls, "resting_pose"):
+    if resting != "upright":
         try:
             pose = cls.resting_pose(resting)
         except MegapickError:
@@ -233,15 +215,15 @@ def _dist(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.hypot(a[0] - b[0], a[1] - b[1]))
 
 
-def block_footprint(block: Any, catalog: Mapping[str, BlockClass] = CATALOG) -> Footprint:
+def block_footprint(block: DetectedBlock, catalog: Mapping[str, BlockClass] = CATALOG) -> Footprint:
     """The table footprint of a detected (``DetectedBlock``-like) block."""
     p = np.asarray(block.position, dtype=float)
-    return _footprint(catalog.get(block.cls), p[0], p[1], float(block.yaw), getattr(block, "resting", "upright"))
+    return _footprint(catalog.get(block.cls), p[0], p[1], float(block.yaw), block.resting)
 
 
 def obstacles_with_memory(
-    detected: Sequence[Any], moving: Any, put_down: Sequence[Any], overlap: float = 0.25
-) -> list[Any]:
+    detected: Sequence[DetectedBlock], moving: DetectedBlock, put_down: Sequence[DetectedBlock], overlap: float = 0.25
+) -> list[DetectedBlock]:
     """The blocks a motion must avoid: the blocks put down earlier in the run where they were put, and the
     other detections but those lying on a put-down block's footprint (at least ``overlap`` of their own
     footprint's area: that block seen badly, or something above it, as the gripper hovering there right
@@ -436,13 +418,13 @@ class TaskPlanner:
 
     def __init__(
         self,
-        scenario: Any,
+        scenario: Scenario,
         catalog: Mapping[str, BlockClass] = CATALOG,
         config: TaskPlannerConfig | None = None,
-        robot: Any = None,
+        robot: RobotModel | None = None,
     ) -> None:
         self.scenario = scenario
-        self.targets: Mapping[str, Any] = dict(getattr(scenario, "targets", {}) or {})
+        self.targets: Mapping[str, TargetSpec] = dict(scenario.targets)
         self.catalog = catalog
         self.config = config or TaskPlannerConfig()
         self._robot = robot
@@ -457,7 +439,7 @@ class TaskPlanner:
 
     def next_task(
         self,
-        detected: Sequence[Any],
+        detected: Sequence[DetectedBlock],
         q_current: np.ndarray | None,
         done: Iterable[str] = (),
         *,
@@ -510,7 +492,7 @@ class TaskPlanner:
             return task
         return None
 
-    def unplaceable(self, detected: Sequence[Any]) -> list[tuple[Any, str]]:
+    def unplaceable(self, detected: Sequence[DetectedBlock]) -> list[tuple[DetectedBlock, str]]:
         """The detected blocks (not yet done) that cannot be moved, each with the reason."""
         out = []
         for b in self._waiting(detected):
@@ -519,7 +501,7 @@ class TaskPlanner:
                 out.append((b, reason))
         return out
 
-    def mark_failed(self, block: Any, reason: str) -> None:
+    def mark_failed(self, block: DetectedBlock, reason: str) -> None:
         """Do not offer ``block`` again (e.g. it is unreachable or has no valid grasp), giving ``reason``."""
         p = np.asarray(block.position, dtype=float)
         for k in _keys(block):
@@ -550,13 +532,10 @@ class TaskPlanner:
         if q is None:
             raise MegapickError("next_task needs q_current or tool_position, got neither")
         if self._robot is None:
-            from megapick import ROBOT_SRDF, ROBOT_URDF, TCP_FRAME
-            from planning.robot import RobotModel
-
             self._robot = RobotModel(ROBOT_URDF, ROBOT_SRDF, tool_frame=TCP_FRAME, load_geometry=False)
         return np.asarray(self._robot.fk(np.asarray(q, dtype=float)), dtype=float)[:2, 3]
 
-    def _is_placed(self, b: Any) -> bool:
+    def _is_placed(self, b: DetectedBlock) -> bool:
         keys = _keys(b)
         p = np.asarray(b.position, dtype=float)
         for pl in self._state.placed:
@@ -566,11 +545,11 @@ class TaskPlanner:
                 return True
         return False
 
-    def _waiting(self, detected: Sequence[Any]) -> list[Any]:
+    def _waiting(self, detected: Sequence[DetectedBlock]) -> list[DetectedBlock]:
         """Detections that are not blocks already placed."""
         return [b for b in detected if not self._is_placed(b)]
 
-    def _failed_reason(self, b: Any) -> str | None:
+    def _failed_reason(self, b: DetectedBlock) -> str | None:
         for k in _keys(b):
             if k in self._state.failed:
                 return self._state.failed[k][3]
@@ -580,29 +559,28 @@ class TaskPlanner:
                 return reason
         return None
 
-    def _static_problem(self, b: Any) -> str | None:
+    def _static_problem(self, b: DetectedBlock) -> str | None:
         cls = self.catalog.get(b.cls)
         if cls is None:
             return f"unknown class '{b.cls}' (the catalog has {len(self.catalog)} classes: {', '.join(self.catalog)})"
         if b.cls not in self.targets:
-            name = getattr(self.scenario, "name", "the scenario")
-            return f"no target for class '{b.cls}' in {name}"
+            return f"no target for class '{b.cls}' in {self.scenario.name}"
         if self._target_problems.get(b.cls):
             return self._target_problems[b.cls]
-        resting = getattr(b, "resting", "upright")
+        resting = b.resting
         if resting not in self.config.graspable_resting:
             return (
                 f"block rests '{resting}', but only {', '.join(self.config.graspable_resting)} blocks have grasps "
                 "(top-down grasps only)"
             )
-        conf = float(getattr(b, "confidence", 1.0))
+        conf = float(b.confidence)
         if conf < self.config.min_confidence:
             return f"detection confidence {conf:.2f} below {self.config.min_confidence:.2f}"
         return self._failed_reason(b)
 
-    def _check_target(self, cls_name: str, t: Any) -> str | None:
+    def _check_target(self, cls_name: str, t: TargetSpec) -> str | None:
         cls = self.catalog.get(cls_name)
-        x, y, yaw = float(t.x), float(t.y), float(getattr(t, "yaw", 0.0))
+        x, y, yaw = float(t.x), float(t.y), float(t.yaw)
         if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(yaw)):
             return f"target of class '{cls_name}' is not finite: ({x}, {y}, yaw {yaw})"
         fp = _footprint(cls, x, y, yaw)
@@ -625,9 +603,9 @@ class TaskPlanner:
 
     def _target_footprint(self, cls_name: str) -> Footprint:
         t = self.targets[cls_name]
-        return _footprint(self.catalog.get(cls_name), float(t.x), float(t.y), float(getattr(t, "yaw", 0.0)))
+        return _footprint(self.catalog.get(cls_name), float(t.x), float(t.y), float(t.yaw))
 
-    def _obstacles(self, block: Any, others: Sequence[Any]) -> list[tuple[Footprint, str]]:
+    def _obstacles(self, block: DetectedBlock, others: Sequence[DetectedBlock]) -> list[tuple[Footprint, str]]:
         """Footprints a destination must not overlap (the block's own class target excluded)."""
         obs: list[tuple[Footprint, str]] = []
         for pl in self._state.placed:
@@ -638,7 +616,7 @@ class TaskPlanner:
             p = np.asarray(o.position, dtype=float)
             obs.append(
                 (
-                    _footprint(self.catalog.get(o.cls), p[0], p[1], float(o.yaw), getattr(o, "resting", "upright")),
+                    _footprint(self.catalog.get(o.cls), p[0], p[1], float(o.yaw), o.resting),
                     f"block {block_key(o)}",
                 )
             )
@@ -663,13 +641,15 @@ class TaskPlanner:
                 return name
         return None
 
-    def _destination(self, block: Any, others: Sequence[Any]) -> tuple[np.ndarray, float, int, TargetKind, str] | str:
+    def _destination(
+        self, block: DetectedBlock, others: Sequence[DetectedBlock]
+    ) -> tuple[np.ndarray, float, int, TargetKind, str] | str:
         """Where ``block`` goes: (position (3,), yaw, level, kind, reason), or the reason it has no place."""
         c = self.config
         cls = self.catalog[block.cls]
         t = self.targets[block.cls]
-        tx, ty, tyaw = float(t.x), float(t.y), float(getattr(t, "yaw", 0.0))
-        can_stack = bool(getattr(t, "stack", True))
+        tx, ty, tyaw = float(t.x), float(t.y), float(t.yaw)
+        can_stack = bool(t.stack)
         here = _footprint(cls, tx, ty, tyaw)
         tower = [p for p in self._state.placed if math.hypot(p.anchor[0] - tx, p.anchor[1] - ty) <= c.occupied_radius]
         blockers = [
@@ -677,16 +657,27 @@ class TaskPlanner:
             for o in others
             if here.overlaps(_footprint(self.catalog.get(o.cls), o.position[0], o.position[1], float(o.yaw)))
         ]
+        # blocks put down at a neighbouring target that reach over this one (the default targets of
+        # X1-Y3-Z2-FILLET and X1-Y2-Z2-CHAMFER overlap by 13 mm, X2-Y2-Z2 and X1-Y4-Z1 by 10 mm): the place
+        # descent would hit them, so the block goes to a free slot; blocks of the target's own tower stack
+        neighbours = [
+            p.key
+            for p in self._state.placed
+            if math.hypot(p.anchor[0] - tx, p.anchor[1] - ty) > c.occupied_radius
+            and here.overlaps(_footprint(self.catalog.get(p.cls), p.position[0], p.position[1], float(p.yaw)))
+        ]
         why_slot = ""
-        if not tower and not blockers:
+        if not tower and not blockers and not neighbours:
             return np.array([tx, ty, TABLE_TOP_Z]), tyaw, 0, TargetKind.TARGET, "class target is free"
         if blockers:
             why_slot = f"target occupied by {', '.join(blockers)} (not placed by the robot)"
+        elif neighbours:
+            why_slot = f"target overlapped by {', '.join(neighbours)}, placed at a neighbouring target"
         elif not can_stack:
             why_slot = f"target occupied by {tower[-1].key} and the target does not allow stacking"
         elif any(p.cls != block.cls for p in tower):
             why_slot = "target occupied by a block of another class"
-        elif getattr(cls, "shape", "plain") != "plain" and not c.stack_shaped:
+        elif cls.shape != "plain" and not c.stack_shaped:
             why_slot = f"class {block.cls} has a {cls.shape} top, on which a stacked block slides (stack_shaped off)"
         elif len(tower) >= c.max_stack_levels:
             why_slot = f"the stack at the target has {len(tower)} blocks (max_stack_levels {c.max_stack_levels})"

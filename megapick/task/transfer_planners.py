@@ -3,84 +3,100 @@
 Each name maps onto the planning library: ``seed-linear`` is the seed's method
 (``planning.baseline.SeedLinearPlanner``: straight tool-space lines at 0.3 m/s free and 0.1 m/s near the
 blocks, via two checkpoints); the others are OMPL planners from ``planning.registry`` that plan the free
-moves in joint space (collision-checked, simplified) and are timed with TOPP-RA.
+moves in joint space (collision-checked, simplified) and are timed with TOPP-RA. Whether a planner is
+asymptotically optimal is the library's word (``planning.registry.PlannerSpec.optimal``), not repeated here.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import StrEnum
 
 from megapick.errors import MegapickError
+from planning.registry import PLANNERS as LIBRARY_PLANNERS
+
+
+class TransferKind(StrEnum):
+    """How a transfer planner moves the arm."""
+
+    SEED_LINEAR = "seed-linear"  # the seed's straight tool lines through checkpoints
+    SAMPLING = "sampling"  # an OMPL planner in joint space
 
 
 @dataclass(frozen=True)
-class PlannerSpec:
-    """One named planner of the application.
+class TransferPlanner:
+    """One named transfer planner of the application.
 
     Attributes:
         name: the name users type.
-        kind: ``"seed-linear"`` (the seed's straight lines) or ``"sampling"`` (OMPL in joint space).
+        kind: straight lines (the seed's method) or an OMPL planner in joint space.
         library_name: the planner's name in ``planning.registry.PLANNERS`` (sampling kind only).
         time_limit: planning budget per transfer (s); anytime planners use all of it.
         simplify: shortcut/smooth the OMPL path.
-        optimizing: the planner is asymptotically optimal (keeps improving until ``time_limit``).
         description: one line for ``megapick list``.
     """
 
     name: str
-    kind: str
+    kind: TransferKind
     library_name: str | None
     time_limit: float
     simplify: bool
-    optimizing: bool
     description: str
 
+    def __post_init__(self) -> None:
+        if (self.kind is TransferKind.SAMPLING) != (self.library_name is not None):
+            raise MegapickError(f"planner {self.name!r}: a library planner name goes with the sampling kind only")
+        if self.library_name is not None and self.library_name not in LIBRARY_PLANNERS:
+            raise MegapickError(f"planner {self.name!r}: {self.library_name!r} is not in planning.registry.PLANNERS")
 
-PLANNERS: dict[str, PlannerSpec] = {
+    @property
+    def optimizing(self) -> bool:
+        """Whether the planner is asymptotically optimal (keeps improving until ``time_limit``)."""
+        return self.library_name is not None and LIBRARY_PLANNERS[self.library_name].optimal
+
+
+PLANNERS: dict[str, TransferPlanner] = {
     p.name: p
     for p in (
-        PlannerSpec(
-            "seed-linear",
-            "seed-linear",
-            None,
-            0.0,
-            False,
-            False,
-            "the seed's method: straight tool lines at 0.3 m/s free, 0.1 m/s near blocks, via two checkpoints",
+        TransferPlanner(
+            name="seed-linear",
+            kind=TransferKind.SEED_LINEAR,
+            library_name=None,
+            time_limit=0.0,
+            simplify=False,
+            description="the seed's method: straight tool lines at 0.3 m/s free, 0.1 m/s near blocks, "
+            "via two checkpoints",
         ),
-        PlannerSpec(
-            "rrtconnect",
-            "sampling",
-            "rrtconnect",
-            2.0,
-            True,
-            False,
-            "OMPL RRTConnect in joint space + simplification, TOPP-RA timing",
+        TransferPlanner(
+            name="rrtconnect",
+            kind=TransferKind.SAMPLING,
+            library_name="rrtconnect",
+            time_limit=2.0,
+            simplify=True,
+            description="OMPL RRTConnect in joint space + simplification, TOPP-RA timing",
         ),
-        PlannerSpec(
-            "aorrtc",
-            "sampling",
-            "aorrtc",
-            0.5,
-            True,
-            True,
-            "OMPL AORRTC (asymptotically optimal), 0.5 s budget per transfer, TOPP-RA timing",
+        TransferPlanner(
+            name="aorrtc",
+            kind=TransferKind.SAMPLING,
+            library_name="aorrtc",
+            time_limit=0.5,
+            simplify=True,
+            description="OMPL AORRTC (asymptotically optimal), 0.5 s budget per transfer, TOPP-RA timing",
         ),
-        PlannerSpec(
-            "rrtstar",
-            "sampling",
-            "rrtstar",
-            0.5,
-            True,
-            True,
-            "OMPL RRT* (asymptotically optimal), 0.5 s budget per transfer, TOPP-RA timing",
+        TransferPlanner(
+            name="rrtstar",
+            kind=TransferKind.SAMPLING,
+            library_name="rrtstar",
+            time_limit=0.5,
+            simplify=True,
+            description="OMPL RRT* (asymptotically optimal), 0.5 s budget per transfer, TOPP-RA timing",
         ),
     )
 }
 
 
-def get_planner(name: str) -> PlannerSpec:
-    """The planner spec named ``name``.
+def get_planner(name: str) -> TransferPlanner:
+    """The transfer planner named ``name``.
 
     Raises:
         MegapickError: unknown name (the message lists the known ones).

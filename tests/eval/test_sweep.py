@@ -182,7 +182,8 @@ def test_hard_killed_sweep_keeps_k_jobs_and_resumes_without_duplicates(tmp_path)
         from pathlib import Path
         from megapick.eval.sweep import Sweep, SweepConfig
         Sweep(SweepConfig(scenarios=({scen!r},), planners=("fast",), seeds=tuple(range(6)),
-              out=Path({str(tmp_path / "out")!r}), workers=0, job="tests.eval.test_sweep:killing_job", plots=False)).run()
+              out=Path({str(tmp_path / "out")!r}), workers=0, job="tests.eval.test_sweep:killing_job",
+              plots=False)).run()
         """
     )
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")])}

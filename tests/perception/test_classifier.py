@@ -144,10 +144,6 @@ def test_block_perception_checks_the_classifier(tmp_path: Path) -> None:
     assert BlockPerception(dims, classifier=False).classifier is None
 
 
-needs_weights = pytest.mark.skipif(not DEFAULT_CLASSIFIER.is_file(), reason="no shipped classifier weights")
-
-
-@needs_weights
 @pytest.mark.slow
 def test_shipped_classifier_on_true_boxes() -> None:
     """On ground-truth boxes of fresh frames the shipped classifier names class and face group."""

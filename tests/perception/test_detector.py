@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import torch
 
-from perception.blocks import DEFAULT_WEIGHTS, BlockPerception
+from perception.blocks import BlockPerception
 from perception.detector import (
     STRIDE,
     CenterNet,
@@ -155,7 +155,6 @@ def test_height_map_of_the_table_plane() -> None:
 
 
 # --- the shipped weights on generated frames ----------------------------------------------------
-needs_weights = pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped detector weights")
 
 
 @pytest.fixture(scope="module")
@@ -173,7 +172,6 @@ def perception_and_frames():
     return bp, frames, empty
 
 
-@needs_weights
 @pytest.mark.slow
 def test_shipped_weights_find_the_blocks(perception_and_frames) -> None:
     from megapick.data.dataset import label_edges
@@ -196,7 +194,6 @@ def test_shipped_weights_find_the_blocks(perception_and_frames) -> None:
     assert right / max(found, 1) >= CLASS_FLOOR, (right, found)
 
 
-@needs_weights
 @pytest.mark.slow
 def test_empty_table_gives_no_detections(perception_and_frames) -> None:
     bp, _, empty = perception_and_frames
@@ -213,7 +210,6 @@ def test_empty_table_gives_no_detections(perception_and_frames) -> None:
     assert all(not (x0 <= e.center[0] <= x1 and y0 <= e.center[1] <= y1) for e in off)
 
 
-@needs_weights
 @pytest.mark.slow
 def test_a_block_that_fits_poorly_is_not_reported(perception_and_frames, monkeypatch: pytest.MonkeyPatch) -> None:
     """A fit whose silhouette overlaps its pixels by less than ``min_fit_iou`` (a gripper finger hovering

@@ -221,7 +221,6 @@ def test_masks_must_match_the_detections() -> None:
 IOU_FLOOR = 0.85  # mean mask IoU on ground-truth boxes of fresh frames (validation: see segmenter.json)
 
 
-@pytest.mark.skipif(not DEFAULT_SEGMENTER.is_file(), reason="no shipped segmenter weights")
 @pytest.mark.slow
 def test_shipped_segmenter_on_fresh_frames() -> None:
     from megapick.data.dataset import DatasetConfig, Generator, label_edges

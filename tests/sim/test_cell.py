@@ -12,13 +12,9 @@ from megapick import ROBOT_SRDF, ROBOT_URDF, TCP_FRAME
 from megapick.cli import main
 from megapick.errors import MegapickError
 from megapick.model import workcell
+from megapick.model.scenario import SCENARIOS_DIR, list_scenarios, load_scenario
 from megapick.sim.cell import Cell
 from planning import RobotModel
-
-try:
-    from megapick.model.scenario import SCENARIOS_DIR, list_scenarios, load_scenario
-except ImportError:  # pragma: no cover - the scenario module ships with the project
-    load_scenario = None
 
 
 @pytest.fixture(scope="module")
@@ -139,7 +135,6 @@ def _scenario_files():
     return list_scenarios(SCENARIOS_DIR)
 
 
-@pytest.mark.skipif(load_scenario is None, reason="megapick.model.scenario not there yet")
 @pytest.mark.parametrize("path", _scenario_files(), ids=lambda p: p.stem)
 def test_every_scenario_loads_and_renders(path):
     scenario = load_scenario(path)
@@ -159,7 +154,6 @@ def test_every_scenario_loads_and_renders(path):
 
 
 # --- CLI -----------------------------------------------------------------------------------------
-@pytest.mark.skipif(load_scenario is None, reason="megapick.model.scenario not there yet")
 def test_render_command_writes_the_images(tmp_path, capsys):
     import imageio.v2 as imageio
 
@@ -184,8 +178,6 @@ def test_render_command_reports_a_missing_scenario(tmp_path, capsys):
 
 
 def test_render_command_rejects_a_bad_region(tmp_path, capsys):
-    if load_scenario is None:
-        pytest.skip("megapick.model.scenario not there yet")
     code = main(
         ["render", str(SCENARIOS_DIR / "assignment1.yaml"), "--out", str(tmp_path / "x.png"), "--region", "1,2"]
     )

@@ -121,7 +121,6 @@ def test_place_poses_put_the_block_at_the_target_yaw(name: str) -> None:
 
 @pytest.fixture(scope="module")
 def planner() -> GraspPlanner:
-    pytest.importorskip("planning.ik")
     from megapick.task.motion import ArmModels
     from planning.ik import IKConfig, IKSolver
 

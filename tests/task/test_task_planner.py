@@ -11,6 +11,7 @@ import pytest
 
 from megapick.errors import MegapickError
 from megapick.model.catalog import CATALOG
+from megapick.model.detected_block import DetectedBlock
 from megapick.model.geometry import Footprint
 from megapick.model.workcell import CAMERA_POSITION, DEFAULT_TARGETS, LEDGE, TABLE_TOP_Z
 from megapick.task.task_planner import (
@@ -27,19 +28,6 @@ TOL = 1e-9
 
 
 @dataclass(frozen=True)
-class Det:
-    """Stand-in for megapick.run.perception_step.DetectedBlock (same fields)."""
-
-    id: str | None
-    cls: str
-    position: np.ndarray
-    yaw: float = 0.0
-    resting: str = "upright"
-    confidence: float = 1.0
-    source_id: str | None = None
-
-
-@dataclass(frozen=True)
 class Target:
     x: float
     y: float
@@ -53,7 +41,22 @@ class Scen:
     targets: dict = field(default_factory=lambda: {c: Target(x, y) for c, (x, y) in DEFAULT_TARGETS.items()})
 
 
-def det(i: str, cls: str, x: float, y: float, **kw) -> Det:
+def Det(  # noqa: N802 - reads like the type it builds
+    id: str | None,  # noqa: A002
+    cls: str,
+    position: np.ndarray,
+    yaw: float = 0.0,
+    resting: str = "upright",
+    confidence: float = 1.0,
+    source_id: str | None = None,
+) -> DetectedBlock:
+    """A DetectedBlock from positional fields (yaw 0 by default)."""
+    return DetectedBlock(
+        id=id, cls=cls, position=position, yaw=yaw, resting=resting, confidence=confidence, source_id=source_id
+    )
+
+
+def det(i: str | None, cls: str, x: float, y: float, **kw) -> DetectedBlock:
     return Det(i, cls, np.array([x, y, TABLE_TOP_Z]), **kw)
 
 
@@ -289,11 +292,8 @@ def test_misuse_raises():
         TaskPlanner(Scen()).next_task([det("a", "X1-Y1-Z2", 0.3, 0.3)], None, set())
 
 
-def test_works_with_sensing_detected_block():
-    sensing = pytest.importorskip("megapick.run.perception_step")
-    b = sensing.DetectedBlock(
-        id=None, cls="X1-Y2-Z1", position=np.array([0.3, 0.6, TABLE_TOP_Z]), yaw=0.2, source_id="s0"
-    )
+def test_works_with_a_detector_block_without_id():
+    b = DetectedBlock(id=None, cls="X1-Y2-Z1", position=np.array([0.3, 0.6, TABLE_TOP_Z]), yaw=0.2, source_id="s0")
     task = TaskPlanner(Scen()).next_task([b], None, set(), tool_position=(0.5, 0.5))
     assert task.key == b.key and task.kind is TargetKind.TARGET
 

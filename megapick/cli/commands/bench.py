@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import importlib.util
 
 HELP = "library benchmarks: ik, mbm, timing, perception (tables + --json)"
 BENCHES = ("ik", "mbm", "timing", "perception")
@@ -13,10 +12,7 @@ BENCHES = ("ik", "mbm", "timing", "perception")
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="bench", metavar="BENCH", required=True)
     for name in BENCHES:
-        full = f"megapick.eval.bench.{name}"
-        if importlib.util.find_spec(full) is None:
-            continue
-        mod = importlib.import_module(full)
+        mod = importlib.import_module(f"megapick.eval.bench.{name}")
         p = sub.add_parser(name, help=mod.HELP, description=mod.HELP)
         mod.add_arguments(p)
         p.set_defaults(_bench_run=mod.run)
