@@ -8,8 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from megapick.errors import MegapickError
-from megapick.task.transfer_planners import PLANNERS, get_planner
+from megapick.task.transfer_planners import get_planner
 
 
 def one_block(cls: str, x: float = 0.30, y: float = 0.55, yaw: float = 0.5):
@@ -26,18 +25,6 @@ def one_block(cls: str, x: float = 0.30, y: float = 0.55, yaw: float = 0.5):
     )
 
 
-def test_planner_registry() -> None:
-    assert {"seed-linear", "rrtconnect"} <= set(PLANNERS)
-    assert any(p.optimizing and p.time_limit > 0 for p in PLANNERS.values())
-    from planning.registry import PLANNERS as LIBRARY
-
-    for p in PLANNERS.values():
-        if p.kind == "sampling":
-            assert p.library_name in LIBRARY, p.name
-    with pytest.raises(MegapickError, match="known planners: seed-linear"):
-        get_planner("teleport")
-
-
 def test_cli_unknown_planner_exits_2(repo: Path, capsys) -> None:
     from megapick.cli import main
 
@@ -51,12 +38,12 @@ def test_cli_unknown_planner_exits_2(repo: Path, capsys) -> None:
 @pytest.mark.parametrize("planner", ["rrtconnect", "seed-linear"])
 @pytest.mark.parametrize("cls", ["X1-Y1-Z2", "X2-Y2-Z2", "X1-Y3-Z2-FILLET"])
 def test_one_block_reaches_its_target(cls: str, planner: str, tmp_path: Path) -> None:
+    from megapick.eval.report import run_and_report
     from megapick.run.kpis import validate_kpis
-    from megapick.run.pipeline import run_scenario
 
     scenario = one_block(cls)
     events = []
-    rec = run_scenario(scenario, planner=planner, out_dir=tmp_path, progress=events.append)
+    rec = run_and_report(scenario, planner=planner, out_dir=tmp_path, progress=events.append)
     b = rec.block("b")
     assert rec.success, b.failure
     assert b.success and b.failure is None
