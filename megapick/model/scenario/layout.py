@@ -79,17 +79,29 @@ def place_explicit(b: BlockSpec) -> BlockPlacement:
     if b.rpy is None:
         resting = b.resting or "upright"
         pos, R = block_pose(cls, b.x, b.y, b.yaw, resting)
-        return BlockPlacement(b.id or "", b.cls, pos, R, b.yaw, resting, color)
+        return BlockPlacement(
+            id=b.id or "", cls=b.cls, position=pos, rotation=R, yaw=b.yaw, resting=resting, color=color
+        )
     R = rpy_matrix(*b.rpy)
     for name in resting_names(cls):  # an rpy that is a resting pose + yaw is named as such
         M = R @ np.asarray(cls.resting_pose(name).rotation, dtype=float).T
         if M[2, 2] > 1.0 - 1e-6:
             yaw = math.atan2(M[1, 0], M[0, 0])
             pos, Rr = block_pose(cls, b.x, b.y, yaw, name)
-            return BlockPlacement(b.id or "", b.cls, pos, Rr, yaw, name, color)
+            return BlockPlacement(
+                id=b.id or "", cls=b.cls, position=pos, rotation=Rr, yaw=yaw, resting=name, color=color
+            )
     z = workcell.TABLE_TOP_Z - float((box_corners(cls) @ R.T)[:, 2].min())  # lowest corner on the table
     yaw = math.atan2(R[1, 0], R[0, 0])
-    return BlockPlacement(b.id or "", b.cls, np.array([b.x, b.y, z]), R, yaw, "custom", color)
+    return BlockPlacement(
+        id=b.id or "",
+        cls=b.cls,
+        position=np.array([b.x, b.y, z]),
+        rotation=R,
+        yaw=yaw,
+        resting="custom",
+        color=color,
+    )
 
 
 def assign_ids(wanted: Sequence[tuple[str | None, str]], taken: set[str] | None = None) -> list[str]:
@@ -230,7 +242,15 @@ def spawn_random(
         else:
             ids = assign_ids([(None, c) for c, *_ in out], taken={p.id for p in fixed})
             return [
-                BlockPlacement(bid, c, pos, R, yaw, resting, spawn.color or _class_color(catalog.CATALOG[c]))
+                BlockPlacement(
+                    id=bid,
+                    cls=c,
+                    position=pos,
+                    rotation=R,
+                    yaw=yaw,
+                    resting=resting,
+                    color=spawn.color or _class_color(catalog.CATALOG[c]),
+                )
                 for bid, (c, pos, R, yaw, resting) in zip(ids, out, strict=True)
             ]
     raise ScenarioError(

@@ -64,7 +64,16 @@ def parse_camera(n: Node) -> CameraSpec:
         raise ScenarioError(
             n.source, rpath, raw_region, '"table", "full" or [u0, v0, u1, v1] (pixels of the full image)'
         )
-    return CameraSpec(width, height, hfov, region, depth_noise, position, rotation, renderer)
+    return CameraSpec(
+        width=width,
+        height=height,
+        hfov=hfov,
+        region=region,
+        depth_noise=depth_noise,
+        position=position,
+        rotation=rotation,
+        renderer=renderer,
+    )
 
 
 def _parse_limit(n: Node, key: str, default: float, hi: float) -> float | tuple[float, ...]:

@@ -211,8 +211,10 @@ class RandomSpawn:
     min_spacing: float = DEFAULT_MIN_SPACING
     orientation: str = "upright"
     yaw: tuple[float, float] = (-math.pi, math.pi)
-    keep_out_base: KeepOutDisc | None = KeepOutDisc(*workcell.BASE_KEEP_OUT_CENTER, workcell.BASE_KEEP_OUT_RADIUS)
-    keep_out_area: KeepOutBox | None = KeepOutBox(*workcell.TARGET_AREA)
+    keep_out_base: KeepOutDisc | None = KeepOutDisc(
+        x=workcell.BASE_KEEP_OUT_CENTER[0], y=workcell.BASE_KEEP_OUT_CENTER[1], radius=workcell.BASE_KEEP_OUT_RADIUS
+    )
+    keep_out_area: KeepOutBox | None = KeepOutBox(x=workcell.TARGET_AREA[0], y=workcell.TARGET_AREA[1])
     target_clearance: float | None = DEFAULT_TARGET_CLEARANCE
     color: RGBA | None = None
 

@@ -43,7 +43,16 @@ def parse_block(n: Node) -> BlockSpec:
     ppath = join_path(n.path, "pose")
     if isinstance(raw, list):  # shorthand [x, y] or [x, y, yaw]
         vals = number_list(n.source, ppath, raw, (2, 3))
-        return BlockSpec(cls, vals[0], vals[1], vals[2] if len(vals) == 3 else 0.0, "upright", None, bid, color)
+        return BlockSpec(
+            cls=cls,
+            x=vals[0],
+            y=vals[1],
+            yaw=vals[2] if len(vals) == 3 else 0.0,
+            resting="upright",
+            rpy=None,
+            id=bid,
+            color=color,
+        )
     p = Node(raw, ppath, n.source)
     p.check_keys(required=("x", "y"), optional=("yaw", "resting", "rpy"))
     x, y = p.float("x"), p.float("y")
@@ -51,13 +60,13 @@ def parse_block(n: Node) -> BlockSpec:
         if p.has("yaw") or p.has("resting"):
             raise p.err("rpy", p.get("rpy"), "give either `rpy` or `resting`/`yaw`, not both")
         rpy = number_list(n.source, join_path(ppath, "rpy"), p.get("rpy"), 3)
-        return BlockSpec(cls, x, y, rpy[2], None, (rpy[0], rpy[1], rpy[2]), bid, color)
+        return BlockSpec(cls=cls, x=x, y=y, yaw=rpy[2], resting=None, rpy=(rpy[0], rpy[1], rpy[2]), id=bid, color=color)
     yaw = p.float("yaw", 0.0)
     resting = p.str("resting", "upright")
     names = resting_names(catalog.CATALOG[cls])
     if resting not in names:
         raise p.err("resting", resting, f"not a stable resting pose of {cls}; its resting poses: {', '.join(names)}")
-    return BlockSpec(cls, x, y, yaw, resting, None, bid, color)
+    return BlockSpec(cls=cls, x=x, y=y, yaw=yaw, resting=resting, rpy=None, id=bid, color=color)
 
 
 def check_unique_ids(blocks: Sequence[BlockSpec], source: str) -> None:
@@ -79,22 +88,22 @@ def parse_targets(n: Node) -> dict[str, TargetSpec]:
         ScenarioError: an unknown class, a target off the table or on the ledge, or a given target that
             overlaps the target of another class.
     """
-    targets = {c: TargetSpec(float(x), float(y)) for c, (x, y) in workcell.DEFAULT_TARGETS.items()}
+    targets = {c: TargetSpec(x=float(x), y=float(y)) for c, (x, y) in workcell.DEFAULT_TARGETS.items()}
     given: list[str] = []
     for key, raw in n.data.items():
         path = join_path(n.path, str(key))
         check_class(n.source, path, key)
         if isinstance(raw, list):
             vals = number_list(n.source, path, raw, (2, 3))
-            t = TargetSpec(vals[0], vals[1], vals[2] if len(vals) == 3 else DEFAULT_TARGET_YAW)
+            t = TargetSpec(x=vals[0], y=vals[1], yaw=vals[2] if len(vals) == 3 else DEFAULT_TARGET_YAW)
         else:
             t_node = Node(raw, path, n.source)
             t_node.check_keys(required=("x", "y"), optional=("yaw", "stack"))
             t = TargetSpec(
-                t_node.float("x"),
-                t_node.float("y"),
-                t_node.float("yaw", DEFAULT_TARGET_YAW),
-                t_node.bool("stack", True),
+                x=t_node.float("x"),
+                y=t_node.float("y"),
+                yaw=t_node.float("yaw", DEFAULT_TARGET_YAW),
+                stack=t_node.bool("stack", True),
             )
         _check_target(t, key, path, n.source)
         targets[key] = t
@@ -190,13 +199,13 @@ def parse_random(n: Node | None) -> RandomSpawn | None:
             c = number_list(
                 d.source, join_path(d.path, "center"), d.get("center", list(workcell.BASE_KEEP_OUT_CENTER)), 2
             )
-            return KeepOutDisc(c[0], c[1], d.float("radius", workcell.BASE_KEEP_OUT_RADIUS, lo=0.0, hi=2.0))
+            return KeepOutDisc(x=c[0], y=c[1], radius=d.float("radius", workcell.BASE_KEEP_OUT_RADIUS, lo=0.0, hi=2.0))
 
         def box(b: Node) -> KeepOutBox:
             b.check_keys(required=(), optional=("x", "y"))
             bx = number_range(b.source, join_path(b.path, "x"), b.get("x", list(workcell.TARGET_AREA[0])))
             by = number_range(b.source, join_path(b.path, "y"), b.get("y", list(workcell.TARGET_AREA[1])))
-            return KeepOutBox(bx, by)
+            return KeepOutBox(x=bx, y=by)
 
         def clear(c: Node) -> float:
             c.check_keys(required=(), optional=("radius",))
