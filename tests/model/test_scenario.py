@@ -370,7 +370,7 @@ def test_colours() -> None:
 # --- the other sections ----------------------------------------------------------------------------
 def test_defaults() -> None:
     s = _blocks({"class": "X1-Y2-Z2", "pose": [0.3, 0.5]})
-    assert s.planner == "rrtconnect" and s.perception == "oracle" and s.seed == 0
+    assert s.planner == "rrtconnect" and s.perception == "detector" and s.seed == 0
     assert s.robot == RobotLimits() and s.tolerances == Tolerances()
     assert set(s.targets) == set(catalog.CLASS_NAMES)
     for c, (x, y) in workcell.DEFAULT_TARGETS.items():
@@ -447,9 +447,9 @@ def test_camera_region_modes_and_robot_limit_vectors() -> None:
 
 def test_with_overrides() -> None:
     s = load_scenario(REPO / "scenarios" / "assignment2.yaml")
-    t = s.with_overrides(planner="seed-linear", perception="detector", seed=7)
-    assert (t.planner, t.perception, t.seed) == ("seed-linear", "detector", 7)
-    assert (s.planner, s.perception, s.seed) == ("rrtconnect", "oracle", 0)
+    t = s.with_overrides(planner="seed-linear", perception="oracle", seed=7)
+    assert (t.planner, t.perception, t.seed) == ("seed-linear", "oracle", 7)
+    assert (s.planner, s.perception, s.seed) == ("rrtconnect", "detector", 0)
     assert t.layout() == s.layout(7)
     for kw, field in (({"perception": "yolo"}, "perception"), ({"seed": -1}, "seed"), ({"planner": ""}, "planner")):
         with pytest.raises(ScenarioError) as e:

@@ -19,6 +19,7 @@ def one_block(cls: str, x: float = 0.30, y: float = 0.55, yaw: float = 0.5):
             "version": 1,
             "name": f"one-{cls}",
             "seed": 0,
+            "perception": "oracle",  # these tests are about the motion; the detector has its own
             "blocks": [{"class": cls, "id": "b", "pose": {"x": x, "y": y, "yaw": yaw}}],
         },
         source=f"<test one-{cls}>",

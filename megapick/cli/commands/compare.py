@@ -23,7 +23,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--workers", type=int, default=1, metavar="K", help="worker processes (default 1; 0 = run in this process)"
     )
-    parser.add_argument("--perception", default="oracle", choices=("oracle", "detector"), help="perception mode")
+    parser.add_argument(
+        "--perception",
+        default="oracle",
+        choices=("oracle", "detector"),
+        help="perception mode (default oracle: planners compared on the simulator's block poses)",
+    )
     parser.add_argument(
         "--out", type=Path, default=Path("results/compare"), metavar="DIR", help="output folder (rerun to resume)"
     )

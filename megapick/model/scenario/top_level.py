@@ -50,7 +50,7 @@ class Scenario:
     robot: RobotLimits
     tolerances: Tolerances
     planner: str = DEFAULT_PLANNER
-    perception: str = "oracle"
+    perception: str = "detector"
 
     @property
     def block_count(self) -> int:
@@ -129,7 +129,7 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<dict>") -> Scenario:
     seed = check_seed(source, "seed", top.get("seed", 0))
     description = top.str("description", "")
     planner = check_planner(source, "planner", top.get("planner", DEFAULT_PLANNER))
-    perception = top.choice("perception", "oracle", PERCEPTION_MODES)
+    perception = top.choice("perception", "detector", PERCEPTION_MODES)
 
     targets = parse_targets(top.child("targets", {}))
     blocks = tuple(parse_block(n) for n in top.items("blocks"))
