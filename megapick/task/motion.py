@@ -33,17 +33,31 @@ from typing import Any
 
 import numpy as np
 
-from megapick import ROBOT_SRDF, ROBOT_URDF, TCP_FRAME
+from megapick import TCP_FRAME
 from megapick.errors import MegapickError
-from megapick.model.catalog import CATALOG
 from megapick.model.detected_block import DetectedBlock
-from megapick.model.geometry import pose, rot_z
+from megapick.task.arm_models import FINGER_JOINTS_LOCKED, ArmModels
 from megapick.task.grasps import GraspChoice, GraspConfig, GraspPlanner, above, same_branch
+from megapick.task.motion_config import MotionConfig
+from megapick.task.scene import Scene
 from megapick.task.transfer_planners import PlannerSpec
 
-log = logging.getLogger(__name__)
+__all__ = [
+    "FINGER_JOINTS_LOCKED",
+    "ArmModels",
+    "MotionConfig",
+    "MotionPlan",
+    "MotionPlanner",
+    "MotionStatus",
+    "Scene",
+    "Segment",
+    "make_limits",
+    "path_length",
+    "reversed_trajectory",
+    "sampled",
+]
 
-FINGER_JOINTS_LOCKED = ("left_finger_joint", "right_finger_joint")
+log = logging.getLogger(__name__)
 
 
 class MotionStatus(Enum):
@@ -55,64 +69,6 @@ class MotionStatus(Enum):
     CARTESIAN_FAILED = "cartesian_failed"
     TIMING_FAILED = "timing_failed"
     COLLISION = "collision"
-
-
-@dataclass(frozen=True)
-class MotionConfig:
-    """Settings of the pick-and-place motion.
-
-    Attributes:
-        cartesian_step: tool step of the straight segments (m).
-        sigma_min_margin: smallest ``sigma_min`` at the grasp, place and above poses and along free moves.
-        line_sigma_margin: smallest ``sigma_min`` along the straight descents and lifts: their ends keep
-            ``sigma_min_margin``; in between, near a stretched elbow at a far target, a lower value is harmless
-            since the joint path is timed in joint space.
-        line_tolerance: when the IK cannot follow a straight line (near the reach limit), a joint interpolation
-            whose tool stays within this distance of the line (m) replaces it.
-        block_padding: the other blocks' bounding boxes are grown by this on every side in the planning world (m).
-        static_padding: the ledge and the wall are grown by this on every side in the planning world (m): the arm
-            tracks its trajectory within ~1 mm, and a path planned to graze the wall touched it (assignment 2,
-            seed 14). The table is not padded: the fingertips stop 3 mm above it at a grasp.
-        check_resolution: joint-space resolution of path and timed-trajectory re-checks (rad).
-        recheck_rate: rate at which timed trajectories are sampled for the re-check (Hz).
-        target_keepout: blocks within this xy distance of the target are the stack below it, left out of the
-            world for the place descent and the retreat (m).
-        simplify_time: OMPL simplification budget (s).
-        seed_free_speed: seed-linear tool speed of free moves (m/s).
-        seed_near_speed: seed-linear tool speed near the blocks (m/s).
-        seed_approach_height: seed-linear height of the poses above the grasp and the release (m); the seed
-            approached a block at z 0.92 from z 1.1.
-        blend: sampling planners time approach + descent, and lift + transfer + place, as one motion each
-            (no stop above the block or the target); the pieces are split again at the junctions. Off by
-            default: measured on assignment 2 it saved only ~0.2 s of motion per block for as much extra
-            planning time (TOPP-RA must still slow down hard at the rounded corners).
-        sampling_alternatives: (grasp, place) pairs tried in turn when the motion of the best one cannot be
-            planned (sampling planners: each failure may cost a planning budget).
-        seed_alternatives: the same for seed-linear (its failures are quick: a joint limit, a singularity).
-        seed_wrist_margin: seed-linear prefers grasp/place yaws whose predicted wrist_3 angle stays this far
-            inside the joint's limits (rad).
-        corner_radius: blended corners are cut within this joint distance of the junction (rad); the cut
-            pieces are collision-checked again.
-    """
-
-    cartesian_step: float = 0.005
-    sigma_min_margin: float = 0.02
-    line_sigma_margin: float = 0.01
-    line_tolerance: float = 0.002
-    block_padding: float = 0.003
-    static_padding: float = 0.01
-    check_resolution: float = 0.01
-    recheck_rate: float = 100.0
-    target_keepout: float = 0.03
-    simplify_time: float = 0.3
-    seed_free_speed: float = 0.3
-    seed_near_speed: float = 0.1
-    seed_approach_height: float = 0.18
-    blend: bool = False
-    sampling_alternatives: int = 4
-    seed_alternatives: int = 4
-    seed_wrist_margin: float = 0.35
-    corner_radius: float = 0.2
 
 
 @dataclass(frozen=True)
@@ -232,102 +188,6 @@ def make_limits(robot_limits: Any, n: int = 6, acceleration_scale: float = 1.0) 
         acceleration=vec(robot_limits.acceleration) * float(acceleration_scale),
         jerk=None if jerk is None else vec(jerk),
     )
-
-
-class ArmModels:
-    """The arm's planning models with the fingers at a given opening (cached per 0.5 mm)."""
-
-    def __init__(self) -> None:
-        from planning.robot import RobotModel
-
-        self._cls = RobotModel
-        self._cache: dict[int, Any] = {}
-        self.base = self.with_opening(0.0)
-
-    def with_opening(self, opening: float) -> Any:
-        """A ``RobotModel`` (tool frame tcp) whose fingers are locked at ``opening`` (m, both fingers together)."""
-        key = int(round(max(0.0, min(opening, 0.075)) / 0.0005))
-        if key not in self._cache:
-            half = key * 0.0005 / 2
-            self._cache[key] = self._cls(
-                ROBOT_URDF, ROBOT_SRDF, tool_frame=TCP_FRAME, locked=dict.fromkeys(FINGER_JOINTS_LOCKED, half)
-            )
-        return self._cache[key]
-
-
-class Scene:
-    """The planning collision world: static boxes of the cell plus the detected blocks as padded boxes.
-
-    Args:
-        static_boxes: ``workcell.Box`` items (table, ledge, wall).
-        blocks: detected blocks (obstacles unless excluded per query).
-        models: arm models per finger opening.
-        padding: growth of the blocks' boxes (m).
-        static_padding: growth of every static box but the table (m).
-    """
-
-    def __init__(
-        self,
-        static_boxes: Sequence[Any],
-        blocks: Sequence[DetectedBlock],
-        models: ArmModels,
-        padding: float = 0.003,
-        static_padding: float = 0.0,
-    ) -> None:
-        self.static_boxes = tuple(static_boxes)
-        self.blocks = list(blocks)
-        self.models = models
-        self.padding = float(padding)
-        self.static_padding = float(static_padding)
-
-    def world(self, exclude: Sequence[DetectedBlock] = ()) -> Any:
-        """A ``CollisionWorld`` with the static boxes and every block not in ``exclude`` (compared by identity)."""
-        from planning.collision import CollisionWorld
-
-        w = CollisionWorld()
-        for b in self.static_boxes:
-            grow = 0.0 if b.name == "table" else 2 * self.static_padding
-            w.add_box(b.name, tuple(np.asarray(b.size, dtype=float) + grow), pose(np.eye(3), b.center))
-        ex = {id(b) for b in exclude}
-        for i, b in enumerate(self.blocks):
-            if id(b) in ex:
-                continue
-            size = np.asarray(CATALOG[b.cls].size, dtype=float)
-            centre = pose(rot_z(b.yaw), b.position) @ pose(np.eye(3), [0.0, 0.0, size[2] / 2])
-            w.add_box(self.block_name(i), tuple(size + 2 * self.padding), centre)
-        return w
-
-    def block_name(self, i: int) -> str:
-        """The collision object's name of ``blocks[i]`` (:meth:`block_index` reads it back)."""
-        return f"block{i}_{self.blocks[i].key}"
-
-    @staticmethod
-    def block_index(name: str) -> int | None:
-        """The index into ``blocks`` of a collision object named by :meth:`block_name`; None for another object."""
-        if not name.startswith("block"):
-            return None
-        head = name[len("block") :].split("_", 1)[0]
-        return int(head) if head.isdigit() else None
-
-    def touched(self, q: np.ndarray, opening: float) -> list[DetectedBlock]:
-        """The blocks whose (padded) boxes the arm occupies at ``q`` with its fingers at ``opening``."""
-        pairs = self.checker(opening).colliding_pairs(np.asarray(q, dtype=float))
-        hit = {Scene.block_index(n) for pair in pairs for n in pair}
-        return [b for i, b in enumerate(self.blocks) if i in hit]
-
-    def checker(
-        self, opening: float, exclude: Sequence[DetectedBlock] = (), held: tuple[str, np.ndarray] | None = None
-    ) -> Any:
-        """A ``CollisionChecker``, fingers at ``opening``; ``held`` = (class, T_tcp_block) attaches the block."""
-        from planning.collision import CollisionChecker
-
-        checker = CollisionChecker(self.models.with_opening(opening), self.world(exclude))
-        if held is not None:
-            cls_name, T_tcp_block = held
-            size = np.asarray(CATALOG[cls_name].size, dtype=float)
-            T = T_tcp_block @ pose(np.eye(3), [0.0, 0.0, size[2] / 2])
-            checker.attach("held_block", [("box", tuple(size), T)])
-        return checker
 
 
 class MotionPlanner:
