@@ -23,6 +23,7 @@ import numpy as np
 
 from megapick.model.geometry import yaw_error, yaw_of
 from megapick.run.traces import TraceRecorder
+from planning.trajectory import Trajectory
 
 log = logging.getLogger(__name__)
 
@@ -187,7 +188,7 @@ class Executor:
         zero = np.zeros(len(q))
         return sum(self._step(q, zero) for _ in range(n))
 
-    def run(self, trajectory: Any, settle: bool = True) -> StepResult:
+    def run(self, trajectory: Trajectory, settle: bool = True) -> StepResult:
         """Track ``trajectory`` from its start, then (``settle``) hold still at its end for ``config.settle_time``.
 
         With ``settle=False`` the trajectory ends in motion and the next one continues it without a stop.

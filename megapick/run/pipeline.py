@@ -32,6 +32,7 @@ from megapick.run.perception_step import Perception
 from megapick.run.traces import RunTraces, TraceRecorder
 from megapick.task.grasps import yaw_symmetry
 from megapick.task.motion import MotionConfig, MotionPlan, MotionPlanner, MotionStatus
+from megapick.task.stages import GripperAction, Stage
 from megapick.task.task_planner import TaskPlannerConfig, obstacles_with_memory
 from megapick.task.transfer_planners import get_planner
 
@@ -405,32 +406,33 @@ class _Run:
             return out
 
         for seg in plan.segments:
-            ex.event(bid, seg.name)
-            self._emit(bid, rec.cls, seg.name, f"{seg.duration:.2f} s" if seg.trajectory is not None else "")
+            phase = seg.stage.value
+            ex.event(bid, phase)
+            self._emit(bid, rec.cls, phase, f"{seg.duration:.2f} s" if seg.trajectory is not None else "")
             ts = cell.sim_time
             res: StepResult
-            if seg.trajectory is None and seg.gripper == "close":
+            if seg.trajectory is None and seg.gripper is GripperAction.CLOSE:
                 ex.allowed_bodies.add(body)
                 res = ex.close_gripper(force, expected_width=width)
                 p, _ = cell.block_pose(bid)
                 snap = {"z": float(p[2]), "tcp_z": float(cell.tcp_pose()[2, 3]), "T": ex.block_in_tcp(bid)}
-            elif seg.trajectory is None and seg.gripper == "open":
+            elif seg.trajectory is None and seg.gripper is GripperAction.OPEN:
                 res = ex.release(seg.opening)
                 out.release_time = cell.sim_time
             else:
-                if seg.gripper == "open":
+                if seg.gripper is GripperAction.OPEN:
                     cell.gripper.open(seg.opening)  # the fingers open while the arm moves
                 res = ex.run(seg.trajectory, settle=seg.settle)
-            out.phases[seg.name] = out.phases.get(seg.name, 0.0) + (cell.sim_time - ts)
+            out.phases[phase] = out.phases.get(phase, 0.0) + (cell.sim_time - ts)
             out.collisions += res.collisions
-            out.at_block = seg.name in ("descend", "close", "lift")
+            out.at_block = seg.stage.at_block
             if not res.ok:
-                return stop(f"{seg.name}: {res.reason}")
-            if seg.name == "approach" and seg.gripper == "open" and seg.settle:
+                return stop(f"{phase}: {res.reason}")
+            if seg.stage is Stage.APPROACH and seg.settle:  # the approach opens the fingers
                 wait = ex.open_gripper(seg.opening)  # usually done already
                 if not wait.ok:
                     return stop(f"approach: {wait.reason}")
-            if seg.name == "lift":
+            if seg.stage is Stage.LIFT:
                 held = ex.verify_held(bid, snap["z"], snap["tcp_z"], snap["T"])
                 if not held.ok:
                     return stop(f"lift: {held.reason}")

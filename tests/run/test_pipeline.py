@@ -253,7 +253,7 @@ def test_near_line_fallback_stays_on_the_line() -> None:
     T_low = pose(top_down_rotation(0.3), [0.6, 0.55, 0.90])
     r = mp.ik.solve(above(T_low, 0.10), q_current=mp.robot.home)
     assert r.ok
-    path = mp._near_line(r.q, T_low)
+    path = mp.tool_lines.near_line(r.q, T_low)
     assert path is not None
     p0, p1 = mp.robot.fk(path[0])[:3, 3], T_low[:3, 3]
     for q in path:
@@ -262,7 +262,7 @@ def test_near_line_fallback_stays_on_the_line() -> None:
     np.testing.assert_allclose(mp.robot.fk(path[-1])[:3, 3], p1, atol=1e-3)
     # a goal 40 cm away along a curve: the interpolated tool leaves the line, so no fallback
     T_far = pose(top_down_rotation(0.3), [0.2, 0.70, 0.95])
-    assert mp._near_line(r.q, T_far) is None
+    assert mp.tool_lines.near_line(r.q, T_far) is None
 
 
 def test_a_detection_where_the_arm_is_is_the_arm() -> None:
