@@ -44,6 +44,9 @@ class TransferPlanner:
     description: str
 
     def __post_init__(self) -> None:
+        if not isinstance(self.kind, TransferKind):
+            known = ", ".join(k.value for k in TransferKind)
+            raise MegapickError(f"planner {self.name!r} has an unknown kind {self.kind!r}; known kinds: {known}")
         if (self.kind is TransferKind.SAMPLING) != (self.library_name is not None):
             raise MegapickError(f"planner {self.name!r}: a library planner name goes with the sampling kind only")
         if self.library_name is not None and self.library_name not in LIBRARY_PLANNERS:
