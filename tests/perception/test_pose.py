@@ -245,7 +245,7 @@ def test_yaw_scan_recovers_from_a_wrong_long_axis(monkeypatch: pytest.MonkeyPatc
 def _fit_setup(yaw_true: float = 0.4) -> tuple:
     """A 2-piece model (a box and a narrower top block) on the table, the camera tuple of the fit, a
     pixel sub-grid around it and its mask at the true pose (x, y, yaw) = (0.5, 0.5, yaw_true)."""
-    from perception.pose import _Silhouette
+    from perception.pose.silhouette import _Silhouette
 
     cam = camera()
     T = np.asarray(cam.T_world_cam)
@@ -330,7 +330,7 @@ def test_reused_hull_order_checked() -> None:
 def test_pattern_search_converges_and_reports_exact_costs() -> None:
     """From starts a few mm and degrees off, the search finds the true pose (the mask is the model's own
     silhouette), never ends worse than it started and returns the exact cost at its result."""
-    from perception.pose import _pattern_search
+    from perception.pose.pattern_search import _pattern_search
 
     sil, _, _, _, _, truth = _fit_setup()
     P0 = truth + np.array([[0.006, -0.004, 0.15], [-0.005, 0.003, -0.1], [0.0, 0.0, 0.0]])
@@ -348,7 +348,7 @@ def test_pattern_search_converges_and_reports_exact_costs() -> None:
 
 def test_percentile_matches_numpy() -> None:
     """The partial-sort percentile and median give numpy's values exactly."""
-    from perception.pose import _median, _percentile
+    from perception.pose.order_statistics import _median, _percentile
 
     rng = np.random.default_rng(2)
     for n in (1, 2, 5, 64, 1001):
@@ -388,7 +388,8 @@ def test_pixel_ownership_nearest_box_centre(estimator: PoseEstimator) -> None:
 
 def test_empty_model_covers_nothing() -> None:
     """A model with no piece above the mask's floor covers no pixel: cost 0 and the search stays put."""
-    from perception.pose import _pattern_search, _Silhouette
+    from perception.pose.pattern_search import _pattern_search
+    from perception.pose.silhouette import _Silhouette
 
     cam = camera()
     T = np.asarray(cam.T_world_cam)
