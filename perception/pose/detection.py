@@ -46,7 +46,7 @@ class Detection:
         """A :class:`Detection` with the fields of any detection-like object."""
         if isinstance(det, Detection):
             return det
-        up = getattr(det, "up_dir", None)
+        up = getattr(det, "up_dir", None)  # optional in DetectionLike: a caller's own type may lack it
         return cls(
             box=tuple(float(b) for b in det.box),
             cls=str(det.cls),

@@ -66,6 +66,15 @@ class RestShape:
         half turn is another pose."""
         return float(np.linalg.norm(self.origin_offset[:2])) > 1e-4
 
+    def yaw_for_long_axis(self, long_yaw: float) -> float:
+        """The yaw (rad) that lays the footprint's long side along the direction ``long_yaw`` (rad)."""
+        return long_yaw - (math.pi / 2 if self.footprint[0] < self.footprint[1] else 0.0)
+
+    def long_axis_of_yaw(self, yaw: float) -> float:
+        """The direction (rad) of the footprint's long side at ``yaw`` (rad); the inverse of
+        :meth:`yaw_for_long_axis`."""
+        return yaw + (math.pi / 2 if self.footprint[0] < self.footprint[1] else 0.0)
+
 
 def _rot_x(a: float) -> np.ndarray:
     c, s = math.cos(a), math.sin(a)
