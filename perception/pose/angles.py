@@ -6,8 +6,14 @@ import math
 
 
 def wrap_angle(a: float) -> float:
-    """Angle wrapped to (-pi, pi]."""
-    return float(-((-a + math.pi) % (2 * math.pi) - math.pi))
+    """Angle ``a`` (rad) wrapped into [-pi, pi), the convention of ``megapick.model.geometry``.
+
+    It is wrapped from the upper end and pi is then taken to -pi: inside the interval this gives the
+    very floats of the (-pi, pi] wrap the pose fit was tuned with, where ``(a + pi) % (2 pi) - pi``
+    differs in the last bit for about a quarter of the fitted yaws.
+    """
+    w = float(-((-a + math.pi) % (2 * math.pi) - math.pi))
+    return -math.pi if w == math.pi else w
 
 
 def yaw_error(a: float, b: float, period: float) -> float:

@@ -25,7 +25,7 @@ class PoseResult:
         score: detection score in [0, 1].
         position: (3,) block-frame origin (centre of the block's bottom face), world (m).
         center: (3,) ground point under the centre of the block's box, world (m).
-        yaw: yaw (rad) in (-pi, pi], world <- block = Rz(yaw) @ resting rotation.
+        yaw: yaw (rad) in [-pi, pi), world <- block = Rz(yaw) @ resting rotation.
         resting: resting pose name.
         box: detection box (u0, v0, u1, v1) in pixels.
         height: measured height of the top above the table (m).
