@@ -17,12 +17,13 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import Any
 
 import numpy as np
 
 from megapick.model.geometry import yaw_error, yaw_of
 from megapick.run.traces import TraceRecorder
+from megapick.sim.cell import Cell
+from planning.robot import RobotModel
 from planning.trajectory import Trajectory
 
 log = logging.getLogger(__name__)
@@ -115,11 +116,11 @@ class Executor:
 
     def __init__(
         self,
-        cell: Any,
-        robot: Any,
+        cell: Cell,
+        robot: RobotModel,
         config: ExecutorConfig | None = None,
         recorder: TraceRecorder | None = None,
-        on_step: Callable[[Any], None] | None = None,
+        on_step: Callable[[Cell], None] | None = None,
     ) -> None:
         self.cell = cell
         self.robot = robot

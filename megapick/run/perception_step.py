@@ -16,7 +16,6 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
@@ -25,6 +24,8 @@ from megapick.model.catalog import CATALOG
 from megapick.model.detected_block import DetectedBlock, resting_from_rotation
 from megapick.model.scenario import PERCEPTION_MODES
 from megapick.model.workcell import TABLE_TOP_Z, table_area
+from megapick.sim.camera import Frame
+from megapick.sim.cell import Cell
 
 log = logging.getLogger(__name__)
 
@@ -46,7 +47,7 @@ class SensingResult:
     blocks: list[DetectedBlock]
     wall_s: float
     render_s: float
-    frame: Any = None
+    frame: Frame | None = None
     mode: str = "oracle"
     extras: dict[str, float] = field(default_factory=dict)
 
@@ -64,7 +65,7 @@ class Perception:
         MegapickError: unknown mode, or detector mode whose networks cannot be loaded.
     """
 
-    def __init__(self, mode: str, cell: Any, *, capture: bool = True, noise: bool = True) -> None:
+    def __init__(self, mode: str, cell: Cell, *, capture: bool = True, noise: bool = True) -> None:
         if mode not in PERCEPTION_MODES:
             raise MegapickError(f"unknown perception mode {mode!r}; known modes: {', '.join(PERCEPTION_MODES)}")
         self.mode = mode
@@ -117,7 +118,7 @@ class Perception:
             )
         return out
 
-    def _detect(self, frame: Any) -> list[DetectedBlock]:
+    def _detect(self, frame: Frame) -> list[DetectedBlock]:
         estimates = self._detector.perceive(frame.rgb, frame.depth, frame.camera, TABLE_TOP_Z)
         truth = {bid: np.asarray(self.cell.block_pose(bid)[0], dtype=float) for bid in self.cell.blocks}
         out = []

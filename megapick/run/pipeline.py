@@ -30,10 +30,10 @@ from megapick.run.executor import Executor, ExecutorConfig, StepResult
 from megapick.run.kpis import BlockRecord, RunRecord
 from megapick.run.perception_step import Perception
 from megapick.run.traces import RunTraces, TraceRecorder
-from megapick.task.grasps import yaw_symmetry
+from megapick.task.grasps import GraspStatus, yaw_symmetry
 from megapick.task.motion import MotionConfig, MotionPlan, MotionPlanner, MotionStatus
 from megapick.task.stages import GripperAction, Stage
-from megapick.task.task_planner import TaskPlanner, TaskPlannerConfig, obstacles_with_memory
+from megapick.task.task_planner import Task, TaskPlanner, TaskPlannerConfig, obstacles_with_memory
 from megapick.task.transfer_planners import get_planner
 
 log = logging.getLogger(__name__)
@@ -96,6 +96,43 @@ class ProgressEvent:
 
 
 @dataclass
+class RunCounters:
+    """What a run counts beside the per-block records (written to ``kpis.json`` under ``extras``).
+
+    Attributes:
+        warm_up_s: wall time of the motion planner's warm-up (s).
+        false_detections: detections with no true block behind them that became tasks.
+        arm_detections: detections dropped because the arm was there.
+        back_offs: back-offs after a pick that failed at the block.
+        retry_reasons: block id -> why each of its failed attempts failed, in order.
+        video: path of the run video, if one was written.
+    """
+
+    warm_up_s: float = 0.0
+    false_detections: int = 0
+    arm_detections: int = 0
+    back_offs: int = 0
+    retry_reasons: dict[str, list[str]] = field(default_factory=dict)
+    video: str | None = None
+
+    def as_extras(self) -> dict[str, Any]:
+        """The ``extras`` of ``kpis.json``: the counts that happened (arm detections, back-offs and retry
+        reasons only when there were any)."""
+        out: dict[str, Any] = {
+            "false_detections": self.false_detections,
+            "video": self.video,
+            "warm_up_s": self.warm_up_s,
+        }
+        if self.arm_detections:
+            out["arm_detections"] = self.arm_detections
+        if self.retry_reasons:
+            out["retry_reasons"] = {k: list(v) for k, v in self.retry_reasons.items()}
+        if self.back_offs:
+            out["back_offs"] = self.back_offs
+        return out
+
+
+@dataclass
 class _Attempt:
     ok: bool
     reason: str = ""
@@ -126,7 +163,7 @@ class _Run:
 
     def __init__(
         self,
-        scenario: Any,
+        scenario: Scenario,
         planner: str,
         perception: str,
         seed: int,
@@ -173,22 +210,27 @@ class _Run:
             self.close()
             raise
         self.records: dict[str, BlockRecord] = {
-            bid: BlockRecord(id=bid, cls=cb.cls if isinstance(cb.cls, str) else cb.cls.name)
-            for bid, cb in self.cell.blocks.items()
+            bid: BlockRecord(id=bid, cls=cb.cls) for bid, cb in self.cell.blocks.items()
         }
         self.done: set[str] = set()
         self.final: dict[str, tuple[np.ndarray, float]] = {}  # id -> (target, target yaw)
         # with the detector: the blocks put down and verified, where they were put (obstacles; see _obstacles)
         self.put_down: list[DetectedBlock] = []
         self.failed: dict[str, str] = {}
-        self.extras: dict[str, Any] = {"false_detections": 0, "video": None}
+        self.counters = RunCounters()
 
     # --- reporting ----------------------------------------------------------------------------
     def _emit(self, block: str, cls: str, phase: str, message: str = "", record: BlockRecord | None = None) -> None:
         if self.progress is not None:
             self.progress(
                 ProgressEvent(
-                    block, cls, phase, float(self.cell.sim_time), time.perf_counter() - self.t_wall0, message, record
+                    block=block,
+                    cls=cls,
+                    phase=phase,
+                    sim_time=float(self.cell.sim_time),
+                    wall_time=time.perf_counter() - self.t_wall0,
+                    message=message,
+                    record=record,
                 )
             )
 
@@ -201,7 +243,7 @@ class _Run:
 
     # --- the loop -----------------------------------------------------------------------------
     def loop(self) -> None:
-        self.extras["warm_up_s"] = self.motion.warm_up()
+        self.counters.warm_up_s = self.motion.warm_up()
         attempts: dict[str, int] = {}
         wide: set[str] = set()  # blocks whose pick failed at the block: their retries open wider
         pending_detection: dict[str, float] = {}
@@ -212,7 +254,7 @@ class _Run:
                 arm = self.motion.under_the_arm(self.cell.arm_state()[0], sensed.blocks)
                 if arm:
                     log.info("dropped %d detection(s) where the arm is: %s", len(arm), [b.key for b in arm])
-                    self.extras["arm_detections"] = self.extras.get("arm_detections", 0) + len(arm)
+                    self.counters.arm_detections += len(arm)
                     sensed.blocks = [b for b in sensed.blocks if all(b is not a for a in arm)]
             for b in sensed.blocks:
                 if b.source_id in self.records and b.source_id not in self.done and b.source_id not in self.failed:
@@ -231,7 +273,7 @@ class _Run:
             bid = block.source_id
             if bid not in self.records:
                 # a detection with no true block behind it: nothing to move
-                self.extras["false_detections"] += 1
+                self.counters.false_detections += 1
                 self.tasks.mark_failed(block, "false detection (no block there)")
                 continue
             if bid in self.done or bid in self.failed:
@@ -276,7 +318,7 @@ class _Run:
                 self._fail(bid, attempt.reason)
                 continue
             rec.retries += 1
-            self.extras.setdefault("retry_reasons", {}).setdefault(bid, []).append(attempt.reason)
+            self.counters.retry_reasons.setdefault(bid, []).append(attempt.reason)
             self._emit(bid, rec.cls, "retry", attempt.reason)
             log.info("block %s: retry %d after: %s", bid, rec.retries, attempt.reason)
 
@@ -313,10 +355,10 @@ class _Run:
         dt = self.cell.sim_time - t0
         rec.kpi_1_2_motion_s += dt
         rec.phases["back_off"] = rec.phases.get("back_off", 0.0) + dt
-        self.extras["back_offs"] = self.extras.get("back_offs", 0) + 1
+        self.counters.back_offs += 1
 
     def _attempt(
-        self, bid: str, block: DetectedBlock, others: list[DetectedBlock], task: Any, clearance: float | None = None
+        self, bid: str, block: DetectedBlock, others: list[DetectedBlock], task: Task, clearance: float | None = None
     ) -> _Attempt:
         rec = self.records[bid]
         q_now = self.cell.arm_state()[0]
@@ -331,7 +373,9 @@ class _Run:
             rec.phases[f"plan_{k}"] = rec.phases.get(f"plan_{k}", 0.0) + v
         if not plan.ok:
             retryable = not (
-                plan.status is MotionStatus.NO_GRASP and plan.grasp is not None and plan.grasp.status.name == "NO_PLACE"
+                plan.status is MotionStatus.NO_GRASP
+                and plan.grasp is not None
+                and plan.grasp.status is GraspStatus.NO_PLACE
             )
             self._emit(bid, rec.cls, "plan", f"failed: {plan.reason}")
             return _Attempt(False, f"planning failed: {plan.reason}", retryable)
@@ -348,7 +392,7 @@ class _Run:
             rec.min_sigma = sig if math.isnan(rec.min_sigma) else min(rec.min_sigma, sig)
         return result
 
-    def _execute(self, bid: str, plan: MotionPlan, task: Any) -> _Attempt:
+    def _execute(self, bid: str, plan: MotionPlan, task: Task) -> _Attempt:
         """Run the plan's segments in the cell, verifying the grasp and the placement."""
         ex = self.executor
         cell = self.cell
@@ -433,7 +477,7 @@ class _Run:
                 else:
                     rec.success = True
             elif bid not in self.failed:
-                retried = self.extras.get("retry_reasons", {}).get(bid)
+                retried = self.counters.retry_reasons.get(bid)
                 if rec.detected_class is None:
                     reason = "never detected"
                 elif retried:
@@ -452,7 +496,7 @@ class _Run:
             sim_time_s=float(self.cell.sim_time),
             wall_time_s=time.perf_counter() - self.t_wall0,
             blocks=list(self.records.values()),
-            extras=dict(self.extras),
+            extras=self.counters.as_extras(),
         )
         run.extras["collisions"] = [
             {"t": round(t, 3), "link": link, "with": other} for t, link, other in self.executor.collision_log
@@ -462,7 +506,7 @@ class _Run:
     def close(self) -> None:
         if self.video is not None:
             try:
-                self.extras["video"] = str(self.video.close())
+                self.counters.video = str(self.video.close())
             except Exception as exc:  # noqa: BLE001 - a broken video must not lose the KPIs
                 log.warning("video could not be finished: %s", exc)
             self.video = None
@@ -513,7 +557,7 @@ def run_traced(
         record = run.finish()
     finally:
         run.close()
-    record.extras["video"] = run.extras.get("video")
+    record.extras["video"] = run.counters.video
     record.wall_time_s = time.perf_counter() - run.t_wall0
     traces = run.recorder.traces()
     if out is not None:

@@ -22,6 +22,7 @@ from megapick import ARM_JOINTS, FINGER_JOINTS, ROBOT_URDF, TCP_FRAME
 from megapick.errors import AssetError, MegapickError
 from megapick.model import workcell
 from megapick.model.catalog import CATALOG
+from megapick.model.scenario import BlockPlacement, Scenario
 from megapick.sim.block_bodies import spawn_block
 from megapick.sim.camera import (
     CameraSpec,
@@ -63,7 +64,7 @@ class CellBlock:
     id: str
     cls: str
     body: int
-    placement: Any
+    placement: BlockPlacement
 
 
 def _rotation(quat: tuple[float, ...]) -> np.ndarray:
@@ -191,7 +192,7 @@ class Cell:
     @classmethod
     def from_scenario(
         cls,
-        scenario: Any,
+        scenario: Scenario,
         seed: int | None = None,
         gui: bool = False,
         settle_steps: int = 300,
@@ -248,7 +249,7 @@ class Cell:
             0, -1, vis, basePosition=center.tolist(), baseOrientation=_quaternion(R), physicsClientId=c
         )
 
-    def add_block(self, placement: Any) -> int:
+    def add_block(self, placement: BlockPlacement) -> int:
         """Spawn a block from a ``BlockPlacement`` (id, cls, position, rotation, color); returns its body id."""
         if placement.id in self.blocks:
             raise MegapickError(f"a block with id {placement.id!r} is already in the cell")

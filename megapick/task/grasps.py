@@ -22,13 +22,15 @@ import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import Any
 
 import numpy as np
 
 from megapick.errors import MegapickError
 from megapick.model.catalog import CATALOG, BlockClass
 from megapick.model.geometry import pose, rot_z, wrap_angle
+from planning.collision import CollisionChecker
+from planning.ik import IKSolver
+from planning.robot import RobotModel
 
 log = logging.getLogger(__name__)
 
@@ -295,7 +297,7 @@ def place_poses(
 
 
 # --- scoring --------------------------------------------------------------------------------------
-def same_branch(robot: Any, q_a: np.ndarray, q_b: np.ndarray, margin: float, samples: int = 24) -> bool:
+def same_branch(robot: RobotModel, q_a: np.ndarray, q_b: np.ndarray, margin: float, samples: int = 24) -> bool:
     """Whether the straight joint line from q_a to q_b keeps ``sigma_min`` >= margin at ``samples`` points.
 
     IK branches (shoulder, elbow, wrist) are separated by singular configurations; a straight joint line
@@ -328,16 +330,16 @@ class GraspPlanner:
 
     def __init__(
         self,
-        robot: Any,
-        ik: Any,
-        checker_for: Callable[[float], Any] | None = None,
+        robot: RobotModel,
+        ik: IKSolver,
+        checker_for: Callable[[float], CollisionChecker] | None = None,
         config: GraspConfig | None = None,
     ) -> None:
         self.robot = robot
         self.ik = ik
         self.checker_for = checker_for
         self.config = config or GraspConfig()
-        self._refined: dict[tuple[bytes, bytes], Any] = {}
+        self._refined: dict[tuple[bytes, bytes], tuple[np.ndarray, float] | None] = {}
         self._options: dict[tuple[bytes, bytes], list[tuple[np.ndarray, float]]] = {}
         self._ik_failure: dict[tuple[bytes, bytes], tuple[float, str]] = {}
 
