@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import time
 from pathlib import Path
 from typing import Any
 
@@ -53,3 +54,48 @@ def initialised_from(init: Path | None) -> dict[str, Any] | None:
     if init is None or not Path(init).with_suffix(".json").is_file():
         return None
     return json.loads(Path(init).with_suffix(".json").read_text())
+
+
+def training_record(
+    name: str,
+    args: argparse.Namespace,
+    *,
+    data: dict[str, Any],
+    network: tuple[str, dict[str, Any]],
+    recipe: dict[str, Any],
+    training: dict[str, Any],
+    initialised: dict[str, Any] | None,
+    validation: dict[str, Any],
+    **more: Any,
+) -> dict[str, Any]:
+    """The record written beside the weights of a ``megapick NAME`` training run (``args.out``, ``args.data``).
+
+    Args:
+        name: the sub-command (``"train-classifier"``, ...).
+        args: its parsed arguments.
+        data: frame and crop counts (after ``folders``, the data seeds).
+        network: (key, settings) of the network, e.g. ``("classifier", asdict(config))``.
+        recipe: the training settings.
+        training: what the training did (steps, time, history).
+        initialised: the record of the weights the run continued from, or ``None``.
+        validation: the validation figures.
+        more: further top-level entries, written last.
+    """
+    return {
+        "weights": args.out.name,
+        "created": time.strftime("%Y-%m-%d %H:%M:%S"),
+        "data": {"folders": data_seeds(args.data), **data},
+        network[0]: network[1],
+        "recipe": recipe,
+        "command": command_line(name, args),
+        "training": training,
+        "initialised_from": initialised,
+        "validation": validation,
+        **more,
+    }
+
+
+def write_training_record(out: Path, record: dict[str, Any]) -> str:
+    """Write ``record`` beside the weights ``out`` (``.json``); the line that tells the user where both are."""
+    out.with_suffix(".json").write_text(json.dumps(record, indent=1))
+    return f"weights: {out} ({out.stat().st_size / 1e6:.2f} MB), record: {out.with_suffix('.json')}"

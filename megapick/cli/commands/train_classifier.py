@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 from dataclasses import asdict
 from pathlib import Path
 
@@ -105,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from megapick.console import console, print_table, progress
-    from megapick.data.training_runs import command_line, data_seeds, initialised_from, split_frames
+    from megapick.data.training_runs import initialised_from, split_frames, training_record, write_training_record
     from megapick.model.catalog import CLASS_NAMES
     from perception.classifier import (
         BlockClassifier,
@@ -152,30 +151,28 @@ def run(args: argparse.Namespace) -> int:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     result.classifier.save(args.out)
     last = result.history[-1]
-    record = {
-        "weights": args.out.name,
-        "created": time.strftime("%Y-%m-%d %H:%M:%S"),
-        "data": {
-            "folders": data_seeds(args.data),
+    record = training_record(
+        "train-classifier",
+        args,
+        data={
             "train_frames": len(train_files),
             "val_frames": len(val_files),
             "train_crops": len(crops),
             "val_crops": len(val),
         },
-        "classifier": asdict(config) | {"classes": list(config.classes)},
-        "recipe": asdict(recipe)
+        network=("classifier", asdict(config) | {"classes": list(config.classes)}),
+        recipe=asdict(recipe)
         | {
             "jitters": args.jitters,
             "min_visible": args.min_visible,
             "hidden_jitters": args.hidden_jitters,
             "hidden_below": args.hidden_below,
         },
-        "command": command_line("train-classifier", args),
-        "training": describe(result),
-        "initialised_from": initialised_from(args.init),
-        "validation": {k: last[k] for k in ("class_accuracy", "face_accuracy", "up_accuracy") if k in last},
-    }
-    args.out.with_suffix(".json").write_text(json.dumps(record, indent=1))
+        training=describe(result),
+        initialised=initialised_from(args.init),
+        validation={k: last[k] for k in ("class_accuracy", "face_accuracy", "up_accuracy") if k in last},
+    )
+    where = write_training_record(args.out, record)
     print_table(
         f"training: {result.steps} steps, {result.seconds:.0f} s",
         ["epoch", "class loss", "face loss", "stud loss", "val class acc", "val face acc", "val stud dir acc"],
@@ -192,7 +189,5 @@ def run(args: argparse.Namespace) -> int:
             for h in result.history
         ],
     )
-    console.print(
-        f"weights: {args.out} ({args.out.stat().st_size / 1e6:.2f} MB), record: {args.out.with_suffix('.json')}"
-    )
+    console.print(where)
     return 0

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 from dataclasses import asdict
 from pathlib import Path
 
@@ -41,7 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from megapick.console import console, print_table, progress
     from megapick.data.dataset import class_shapes_record, load_sample, train_frame
-    from megapick.data.training_runs import command_line, data_seeds, initialised_from, split_frames
+    from megapick.data.training_runs import initialised_from, split_frames, training_record, write_training_record
     from megapick.model.catalog import CLASS_NAMES
     from perception.detector import Detector, DetectorConfig, TrainConfig, train
 
@@ -87,31 +86,23 @@ def run(args: argparse.Namespace) -> int:
         budget.append({"seconds": round(secs, 1), "steps": steps} | {k: v for k, v in m.items() if k != "ap"})
     args.out.parent.mkdir(parents=True, exist_ok=True)
     result.detector.save(args.out)
-    record = {
-        "weights": args.out.name,
-        "created": time.strftime("%Y-%m-%d %H:%M:%S"),
-        "data": {
-            "folders": data_seeds(args.data),
-            "config": index.get("config"),
-            "train_frames": len(train_files),
-            "val_frames": len(val_files),
-        },
-        "detector": asdict(config) | {"classes": list(config.classes)},
-        "recipe": asdict(recipe),
-        "command": command_line("train-detector", args),
-        "training": {"steps": result.steps, "seconds": round(result.seconds, 1), "history": result.history[-5:]},
-        "initialised_from": previous,
-        "validation": metrics,
-        "budget_curve": budget,
-        "class_shapes": class_shapes_record(),
-    }
-    args.out.with_suffix(".json").write_text(json.dumps(record, indent=1))
+    record = training_record(
+        "train-detector",
+        args,
+        data={"config": index.get("config"), "train_frames": len(train_files), "val_frames": len(val_files)},
+        network=("detector", asdict(config) | {"classes": list(config.classes)}),
+        recipe=asdict(recipe),
+        training={"steps": result.steps, "seconds": round(result.seconds, 1), "history": result.history[-5:]},
+        initialised=previous,
+        validation=metrics,
+        budget_curve=budget,
+        class_shapes=class_shapes_record(),
+    )
+    where = write_training_record(args.out, record)
     print_table(
         f"validation ({len(val_files)} frames)",
         ["metric", "value"],
         [(k, v) for k, v in metrics.items() if not isinstance(v, dict)],
     )
-    console.print(
-        f"weights: {args.out} ({args.out.stat().st_size / 1e6:.2f} MB), record: {args.out.with_suffix('.json')}"
-    )
+    console.print(where)
     return 0

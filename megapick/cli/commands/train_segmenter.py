@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
-import time
 from dataclasses import asdict
 from pathlib import Path
 
@@ -65,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from megapick.console import console, print_table, progress
-    from megapick.data.training_runs import command_line, data_seeds, initialised_from, split_frames
+    from megapick.data.training_runs import initialised_from, split_frames, training_record, write_training_record
     from perception.segmenter import (
         BlockSegmenter,
         SegmenterConfig,
@@ -101,24 +99,22 @@ def run(args: argparse.Namespace) -> int:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     result.segmenter.save(args.out)
     last = result.history[-1]
-    record = {
-        "weights": args.out.name,
-        "created": time.strftime("%Y-%m-%d %H:%M:%S"),
-        "data": {
-            "folders": data_seeds(args.data),
+    record = training_record(
+        "train-segmenter",
+        args,
+        data={
             "train_frames": len(train_files),
             "val_frames": len(val_files),
             "train_crops": len(crops),
             "val_crops": len(val),
         },
-        "segmenter": asdict(config),
-        "recipe": asdict(recipe) | {"jitters": args.jitters, "min_visible": args.min_visible},
-        "command": command_line("train-segmenter", args),
-        "training": describe(result),
-        "initialised_from": initialised_from(args.init),
-        "validation": {k: last[k] for k in ("mask_iou", "mask_iou_p5") if k in last},
-    }
-    args.out.with_suffix(".json").write_text(json.dumps(record, indent=1))
+        network=("segmenter", asdict(config)),
+        recipe=asdict(recipe) | {"jitters": args.jitters, "min_visible": args.min_visible},
+        training=describe(result),
+        initialised=initialised_from(args.init),
+        validation={k: last[k] for k in ("mask_iou", "mask_iou_p5") if k in last},
+    )
+    where = write_training_record(args.out, record)
     print_table(
         f"training: {result.steps} steps, {result.seconds:.0f} s",
         ["epoch", "loss", "val mask IoU (mean)", "val mask IoU (5th pct)", "s"],
@@ -127,7 +123,5 @@ def run(args: argparse.Namespace) -> int:
             for h in result.history
         ],
     )
-    console.print(
-        f"weights: {args.out} ({args.out.stat().st_size / 1e6:.2f} MB), record: {args.out.with_suffix('.json')}"
-    )
+    console.print(where)
     return 0
