@@ -14,7 +14,7 @@ import numpy as np
 from megapick.console import console, print_error, print_table, progress
 from planning.collision import CollisionChecker
 from planning.errors import PlanningError
-from planning.mbm import SCENES, MBMSuite
+from planning.mbm import MBMSuite
 from planning.registry import PLANNERS, make_planner
 
 HELP = "MotionBenchMaker UR5 suite: solved/valid, planning ms median/p95/max, path length, dense re-check"
@@ -22,9 +22,14 @@ DEFAULT_SUITE = Path(__file__).resolve().parents[3].parent / "shared" / "benchma
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--suite", type=Path, default=DEFAULT_SUITE, help="suite folder (default %(default)s)")
+    parser.add_argument(
+        "--suite",
+        type=Path,
+        default=DEFAULT_SUITE,
+        help="suite folder of any robot: problems.tar.bz2, <robot>.urdf, <robot>.srdf (default %(default)s)",
+    )
     parser.add_argument("--problems", type=int, default=None, help="first K problems of each scene (default all)")
-    parser.add_argument("--scenes", default=",".join(SCENES), help="comma-separated scenes")
+    parser.add_argument("--scenes", default=None, help="comma-separated scenes (default all of the suite's)")
     parser.add_argument("--planners", default="rrtconnect", help="comma-separated registry names")
     parser.add_argument("--time-limit", type=float, default=5.0, help="planning budget per problem (s)")
     parser.add_argument("--resolution", type=float, default=0.1, help="planning validity resolution (rad)")
@@ -128,9 +133,9 @@ def run(args: argparse.Namespace) -> int:
     if unknown:
         print_error(f"unknown planner(s) {unknown}; known: {sorted(PLANNERS)}")
         return 2
-    scenes = [s.strip() for s in args.scenes.split(",") if s.strip()]
     try:
         suite = MBMSuite(args.suite)
+        scenes = list(suite.scenes) if args.scenes is None else [s.strip() for s in args.scenes.split(",") if s.strip()]
         problems = suite.problems(scenes=scenes, per_scene=args.problems)
         robot = suite.robot()
     except PlanningError as exc:
@@ -138,6 +143,9 @@ def run(args: argparse.Namespace) -> int:
         return 2
     out: dict = {
         "suite": str(args.suite),
+        "robot": suite.robot_name,
+        "joints": list(suite.joint_names),
+        "tool_frame": suite.tool_frame,
         "problems_per_scene": args.problems,
         "time_limit": args.time_limit,
         "resolution": args.resolution,
