@@ -185,3 +185,12 @@ def test_a_tool_frame_the_srdf_leaves_open_fails(panda_suite, tmp_path: Path) ->
     suite = MBMSuite(folder, cache_dir=tmp_path / "cache")
     with pytest.raises(PlanningError, match=r"end effectors on links \['panda_hand_tcp', 'panda_link8'\]"):
         suite.robot()
+
+
+def test_a_suite_file_that_drops_a_goal_joint_fails(panda_suite, tmp_path: Path) -> None:
+    folder = _copy_suite(panda_suite[0], tmp_path / "six")
+    (folder / SUITE_FILE).write_text(f"robot: panda\njoints: {list(maker.ARM[:6])}\n")
+    suite = MBMSuite(folder, cache_dir=tmp_path / "cache")
+    assert suite.joint_names == maker.ARM[:6]
+    with pytest.raises(PlanningError, match=r"goal constraints on joint\(s\) \['panda_joint7'\] that are not planned"):
+        suite.problems()
