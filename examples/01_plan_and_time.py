@@ -1,15 +1,17 @@
 """Plan a collision-free, timed move of the project's UR5 with the planning library alone.
 
 Run: python examples/01_plan_and_time.py   (no pybullet, no megapick application code involved
-beyond the robot files' paths). Prints what it planned and exits non-zero if anything failed.
+beyond the robot files' paths and the arm's acceleration limit, which a URDF does not hold). Prints what it
+planned and exits non-zero if anything failed.
 """
 
 import numpy as np
 
 from megapick import ROBOT_SRDF, ROBOT_URDF
+from megapick.model.workcell import ROBOT_ACCELERATION
 from planning import CollisionChecker, CollisionWorld, IKSolver, Limits, RobotModel, make_planner, retime
 
-robot = RobotModel(ROBOT_URDF, ROBOT_SRDF, tool_frame="tcp")
+robot = RobotModel(ROBOT_URDF, ROBOT_SRDF, tool_frame="tcp", acceleration=ROBOT_ACCELERATION)
 world = CollisionWorld()
 world.add_box(
     "table", size=[1.0, 0.8, 0.04], pose=np.array([[1, 0, 0, 0.5], [0, 1, 0, 0.4], [0, 0, 1, 0.85], [0, 0, 0, 1.0]])

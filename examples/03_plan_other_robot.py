@@ -15,7 +15,20 @@ from planning import CollisionChecker, CollisionWorld, IKSolver, Limits, RobotMo
 # package://example-robot-data/..., so the folder that holds "example-robot-data" is the package root.
 share = importlib.metadata.distribution("example-robot-data").locate_file("cmeel.prefix/share")
 ur5 = share / "example-robot-data" / "robots" / "ur_description"
-robot = RobotModel(ur5 / "urdf" / "ur5_robot.urdf", ur5 / "srdf" / "ur5.srdf", tool_frame="tool0", package_dirs=[share])
+# Its SRDF names no group and no state: the arm joints, the home posture (the usual UR "ready", rad) and the
+# acceleration limit (5 rad/s^2, the ROS placeholder for UR arms; the maker publishes none) are given here.
+ready = np.array([0.0, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0])
+robot = RobotModel(
+    ur5 / "urdf" / "ur5_robot.urdf",
+    ur5 / "srdf" / "ur5.srdf",
+    arm_joints=[
+        f"{name}_joint" for name in ("shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3")
+    ],
+    tool_frame="tool0",
+    home=ready,
+    package_dirs=[share],
+    acceleration=5.0,
+)
 
 
 def at(x: float, y: float, z: float) -> np.ndarray:
@@ -32,9 +45,8 @@ world.add_box("wall", size=[0.2, 0.04, 0.4], pose=at(0.45, 0.0, 0.2))
 checker = CollisionChecker(robot, world)
 checker.allow("base_link", "table")
 
-# Two flange poses pointing down, 15 cm above the table on either side of the wall. The SRDF names no
-# home state, so IK starts from the usual UR "ready" posture (rad); its random seeds come from IKConfig.seed.
-ready = np.array([0.0, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0])
+# Two flange poses pointing down, 15 cm above the table on either side of the wall. IK starts from the
+# "ready" posture; its random seeds come from IKConfig.seed.
 ik = IKSolver(robot)
 goals = []
 for y in (-0.3, 0.3):

@@ -15,7 +15,8 @@ from typing import Any
 _EXPORTS = {
     "PlanningError": "errors",
     "RobotModel": "robot",
-    "SrdfInfo": "robot",
+    "SrdfGroup": "srdf",
+    "SrdfInfo": "srdf",
     "SymbolicKinematics": "symbolic",
     "IKConfig": "ik",
     "IKResult": "ik",

@@ -45,6 +45,7 @@ def table_area() -> tuple[tuple[float, float], tuple[float, float]]:
 
 ROBOT_BASE_XYZ = (0.5, 0.35, 1.75)  # hung upside down: rotated pi about x
 HOME_Q = (-0.32, -0.78, -2.56, -1.63, -1.57, 3.49)
+ROBOT_ACCELERATION = 5.0  # rad/s^2 per arm joint: the ROS placeholder for UR arms (the maker publishes none)
 
 # ZED2 left optical frame (z forward, x right, y down), world <- camera
 CAMERA_POSITION = (-0.40, 0.59, 1.40)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from megapick import ROBOT_SRDF, ROBOT_URDF, TCP_FRAME
+from megapick.model.workcell import ROBOT_ACCELERATION
 from megapick.task.grasps import MAX_OPENING
 from planning.robot import RobotModel
 
@@ -28,6 +29,10 @@ class ArmModels:
         if key not in self._cache:
             half = key * OPENING_STEP / 2
             self._cache[key] = RobotModel(
-                ROBOT_URDF, ROBOT_SRDF, tool_frame=TCP_FRAME, locked=dict.fromkeys(FINGER_JOINTS_LOCKED, half)
+                ROBOT_URDF,
+                ROBOT_SRDF,
+                tool_frame=TCP_FRAME,
+                locked=dict.fromkeys(FINGER_JOINTS_LOCKED, half),
+                acceleration=ROBOT_ACCELERATION,
             )
         return self._cache[key]
