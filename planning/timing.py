@@ -35,13 +35,16 @@ import time
 from dataclasses import dataclass, field, replace
 from enum import Enum
 from functools import lru_cache
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from planning.collision import CollisionChecker
 from planning.errors import PlanningError
 from planning.trajectory import RuckigTrajectory, ToppraTrajectory, Trajectory
+
+if TYPE_CHECKING:
+    from planning.robot import RobotModel
 
 log = logging.getLogger(__name__)
 
@@ -73,6 +76,25 @@ class Limits:
     @classmethod
     def uniform(cls, n: int, velocity: float, acceleration: float, jerk: float | None = None) -> Limits:
         return cls(np.full(n, velocity), np.full(n, acceleration), None if jerk is None else np.full(n, jerk))
+
+    @classmethod
+    def from_robot(cls, robot: RobotModel, acceleration_scale: float = 1.0) -> Limits:
+        """The limits of a robot model: its velocity (the URDF's or given), its acceleration times
+        ``acceleration_scale`` and its jerk (None when the model has none), each shape (n,).
+
+        Args:
+            robot: the arm; its acceleration limits must have been given (a URDF has none).
+            acceleration_scale: factor (> 0) on the acceleration, for gentler moves (while holding, say);
+                velocity and jerk are kept.
+
+        Raises:
+            PlanningError: the robot has no acceleration limits, or the scale is not positive and finite.
+        """
+        scale = float(acceleration_scale)
+        if not (np.isfinite(scale) and scale > 0):
+            raise PlanningError(f"acceleration_scale must be positive and finite, got {acceleration_scale}")
+        jerk = None if robot.jerk is None else robot.jerk.copy()
+        return cls(velocity=robot.velocity.copy(), acceleration=robot.acceleration * scale, jerk=jerk)
 
     @property
     def n(self) -> int:

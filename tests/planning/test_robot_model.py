@@ -12,7 +12,7 @@ import pytest
 
 from megapick import ROBOT_SRDF, ROBOT_URDF, TCP_FRAME
 from megapick.model.workcell import HOME_Q
-from planning import PlanningError, RobotModel
+from planning import Limits, PlanningError, RobotModel
 
 PANDA = (
     Path(str(importlib.metadata.distribution("example-robot-data").locate_file("cmeel.prefix/share")))
@@ -249,6 +249,10 @@ def test_velocity_from_the_urdf_acceleration_and_jerk_as_given():
     np.testing.assert_allclose(panda.velocity, [2.175] * 4 + [2.61] * 3)
     np.testing.assert_allclose(panda.acceleration, [15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0])
     np.testing.assert_allclose(panda.jerk, 5000.0)
+    limits = Limits.from_robot(panda, acceleration_scale=0.5)
+    np.testing.assert_allclose(limits.velocity, panda.velocity)
+    np.testing.assert_allclose(limits.acceleration, [7.5, 3.75, 5.0, 6.25, 7.5, 10.0, 10.0])
+    np.testing.assert_allclose(limits.jerk, 5000.0)
     np.testing.assert_allclose(_panda(velocity=1.0).velocity, 1.0)
 
 
@@ -257,6 +261,8 @@ def test_acceleration_that_was_not_given_is_an_error_when_asked_for():
     assert panda.jerk is None
     with pytest.raises(PlanningError, match=r"panda\.urdf: no acceleration limits .*pass acceleration="):
         panda.acceleration  # noqa: B018 - the property raises
+    with pytest.raises(PlanningError, match="no acceleration limits"):
+        Limits.from_robot(panda)
 
 
 @pytest.mark.parametrize(
@@ -271,6 +277,11 @@ def test_acceleration_that_was_not_given_is_an_error_when_asked_for():
 def test_bad_limits_are_errors(kwargs, message):
     with pytest.raises(PlanningError, match=message):
         _panda(**kwargs)
+
+
+def test_acceleration_scale_must_be_positive():
+    with pytest.raises(PlanningError, match="acceleration_scale"):
+        Limits.from_robot(_panda(acceleration=5.0), acceleration_scale=0.0)
 
 
 # --- named states -------------------------------------------------------------------------------------
