@@ -20,9 +20,12 @@
    query is planned again (same resolution, then the re-check resolution) in the time left; only then is the
    status ``RECHECK_FAILED``.
 
-OMPL's random seed is global: ``config.seed`` calls ``ompl.util.RNG.setSeed(seed + 1)`` (OMPL rejects 0); OMPL
-honours it only before its first random number generator is created, so runs in one process are repeatable only
-for the first query.
+Seeding: OMPL draws the seed of every random generator it creates from one process-wide seed generator.
+``ompl.util.RNG.setSeed`` re-seeds that generator even after generators were created (OMPL then logs an error,
+silenced here), and every OMPL object of a query is created inside ``plan()``; so a seed (``config.seed`` or the
+``seed`` argument of ``plan``) re-seeds OMPL at the start of each call (with ``seed + 1``: OMPL rejects 0) and seeds
+the shortcutter's numpy generator, and the same query gives the same path whatever was planned before it (as long
+as no time budget cuts the search or the shortcutting short). Without a seed OMPL's stream simply continues.
 """
 
 from __future__ import annotations
@@ -60,7 +63,9 @@ class PlannerConfig:
         simplify_time: simplification budget (s).
         range: planner step length (rad); None keeps OMPL's default (20 % of the space's extent).
         sigma_min_margin: reject configurations whose Jacobian's smallest singular value is below this.
-        seed: OMPL RNG seed (global in OMPL; see the module docstring), and the seed of the shortcutter.
+        seed: seed of each ``plan()`` call (>= 0): OMPL is re-seeded with it at the start of the call and the
+            shortcutter draws from ``numpy.random.default_rng(seed)`` (see the module docstring); None: OMPL's
+            process-wide stream continues and the shortcutter is seeded from the operating system.
         recheck_resolution: dense re-check step of the returned path (rad, L-inf), at most 0.01.
         simplifier: "auto" | "shortcut" | "ompl" | "none".
         restart: for planners that stop at their first solution, start a fresh search every ``restart``
@@ -96,6 +101,7 @@ class PlannerConfig:
             raise PlanningError(f"restart must be positive (s) or None, got {self.restart}")
         if self.simplifier not in SIMPLIFIERS:
             raise PlanningError(f"unknown simplifier '{self.simplifier}'; known: {SIMPLIFIERS}")
+        _check_seed(self.seed)
 
 
 class PlanStatus(Enum):
@@ -143,19 +149,26 @@ class PlanResult:
         return self.status is PlanStatus.SOLVED
 
 
-_OMPL_SEED: list[int] = []
+def _check_seed(seed: int | None) -> None:
+    if seed is not None and not (isinstance(seed, (int, np.integer)) and seed >= 0):
+        raise PlanningError(f"seed must be an integer >= 0 or None, got {seed!r}")
 
 
-def _seed_ompl(seed: int) -> None:
-    """Seed OMPL's global RNG once per process (later calls are ignored by OMPL, with an error message)."""
-    if _OMPL_SEED:
-        if _OMPL_SEED[0] != seed:
-            log.debug("OMPL already seeded with %d; seed %d has no effect", _OMPL_SEED[0], seed)
-        return
+def _reseed_ompl(seed: int) -> None:
+    """Re-seed OMPL's process-wide seed generator: the OMPL objects created afterwards draw the same seeds.
+
+    OMPL logs an error when its generators were already in use ("changing seed now will not lead to deterministic
+    sampling") but re-seeds all the same; the message is silenced because every OMPL object of a query is created
+    after this call.
+    """
     from ompl import util as ou
 
-    ou.RNG.setSeed(seed + 1)  # OMPL ignores seed 0
-    _OMPL_SEED.append(seed)
+    level = ou.getLogLevel()
+    ou.setLogLevel(ou.LOG_NONE)
+    try:
+        ou.RNG.setSeed(int(seed) + 1)  # OMPL rejects 0
+    finally:
+        ou.setLogLevel(level)
 
 
 def _match_ompl_log_level() -> None:
@@ -304,7 +317,6 @@ class SamplingPlanner:
         if self.config.planner not in PLANNERS:
             raise PlanningError(f"unknown planner '{self.config.planner}'; known: {sorted(PLANNERS)}")
         self.spec = PLANNERS[self.config.planner]
-        self._rng = np.random.default_rng(self.config.seed)
 
     # --- helpers ---------------------------------------------------------------------------------
     def _validity(self, check_limits: bool = True) -> Callable[[np.ndarray], bool]:
@@ -414,15 +426,26 @@ class SamplingPlanner:
         gc.collect()
 
     # --- planning --------------------------------------------------------------------------------
-    def plan(self, q_start, q_goal) -> PlanResult:
+    def plan(self, q_start, q_goal, *, seed: int | None = None) -> PlanResult:
         """Plan a collision-free joint path from ``q_start`` (n,) to ``q_goal`` (n,) (rad).
 
         When the path fails the dense re-check even after repair, the query is planned again from scratch
         in the time left (at least 0.5 s): first at the same resolution (a new random search), then with
         motions checked at the re-check resolution.
+
+        Args:
+            q_start: (n,) start configuration (rad).
+            q_goal: (n,) goal configuration (rad).
+            seed: seed of this call (>= 0), in place of ``config.seed``; OMPL is re-seeded with it before the
+                call creates any OMPL object, so the answer does not depend on earlier queries.
         """
         cfg = self.config
-        res = self._plan_once(q_start, q_goal)
+        _check_seed(seed)
+        seed = cfg.seed if seed is None else seed
+        if seed is not None:
+            _reseed_ompl(seed)
+        rng = np.random.default_rng(seed)
+        res = self._plan_once(q_start, q_goal, rng)
         spent = res.planning_time + res.simplify_time + res.recheck_time
         attempts = [cfg.resolution, cfg.recheck_resolution] if cfg.resolution > cfg.recheck_resolution else []
         for k, resolution in enumerate(attempts, start=2):
@@ -430,8 +453,7 @@ class SamplingPlanner:
                 break
             left = max(0.5, cfg.time_limit - spent)
             retry = SamplingPlanner(self.robot, self.checker, replace(cfg, resolution=resolution, time_limit=left))
-            retry._rng = self._rng
-            again = retry._plan_once(q_start, q_goal)
+            again = retry._plan_once(q_start, q_goal, rng)
             spent += again.planning_time + again.simplify_time + again.recheck_time
             res = replace(
                 again,
@@ -444,7 +466,7 @@ class SamplingPlanner:
             )
         return res
 
-    def _plan_once(self, q_start, q_goal) -> PlanResult:
+    def _plan_once(self, q_start, q_goal, rng: np.random.Generator) -> PlanResult:
         cfg = self.config
         q_start = self._as_q(q_start, "q_start")
         q_goal = self._as_q(q_goal, "q_goal")
@@ -457,8 +479,6 @@ class SamplingPlanner:
             if why:
                 return PlanResult(st, empty, empty, 0.0, 0.0, 0.0, 0.0, self.checker.checks - checks0, why)
         valid = self._validity()
-        if cfg.seed is not None:
-            _seed_ompl(int(cfg.seed))
         fine_ok = segment_checker(valid, cfg.recheck_resolution)
         # a direct line first: trivial problems need no sampling
         if fine_ok(q_start, q_goal):
@@ -480,7 +500,7 @@ class SamplingPlanner:
             if cfg.simplify and cfg.simplify_time > 0 and raw.shape[0] > 2:
                 method = "shortcut" if cfg.simplifier == "auto" else cfg.simplifier
                 if method == "shortcut":
-                    path = shortcut_path(raw, fine_ok, self._rng, cfg.simplify_time, point_ok=valid)
+                    path = shortcut_path(raw, fine_ok, rng, cfg.simplify_time, point_ok=valid)
                 elif method == "ompl":
                     ss = holder[0]
                     ss.simplifySolution(float(cfg.simplify_time))

@@ -40,7 +40,9 @@ class SamplingStrategy(PickAndPlaceStrategy):
     """
 
     checks_grasps = True
-    _ompl_seeded = False  # OMPL's RNG is process-wide: seeded once
+    # OMPL's RNG is process-wide: seeded at the first query of a process, its stream continuing across the later
+    # ones (the library re-seeds every query given a seed; passing it once keeps the runs' plans as they were)
+    _ompl_seeded = False
 
     def __init__(self, tools: StrategyTools) -> None:
         super().__init__(tools)

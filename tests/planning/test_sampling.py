@@ -1,4 +1,4 @@
-"""OMPL planning: a wall the straight line crosses, invalid goals, every registered planner."""
+"""OMPL planning: a wall the straight line crosses, invalid goals, every registered planner, per-query seeding."""
 
 from __future__ import annotations
 
@@ -121,3 +121,29 @@ def test_restarts_still_return_a_checked_path(robot: RobotModel, wall_problem) -
     assert ck.check_path(res.path, 0.01).ok
     with pytest.raises(PlanningError, match="restart"):
         PlannerConfig(restart=0.0)
+
+
+def test_same_problem_same_path_whatever_ran_before(robot: RobotModel, wall_problem) -> None:
+    _, ck = wall_problem
+    # a large simplification budget, so that no time limit cuts the shortcutting short
+    planner = make_planner("rrtconnect", robot, ck, seed=5, simplify_time=30.0)
+    first = planner.plan(Q_START, Q_GOAL)
+    # other queries draw from OMPL's process-wide generators in between: another seed, no seed, the reverse problem
+    other = make_planner("rrtconnect", robot, ck, seed=9, simplify_time=30.0).plan(Q_START, Q_GOAL)
+    make_planner("rrtconnect", robot, ck).plan(Q_GOAL, Q_START)
+    again = planner.plan(Q_START, Q_GOAL)
+    fresh = make_planner("rrtconnect", robot, ck, simplify_time=30.0).plan(Q_START, Q_GOAL, seed=5)
+    assert first.ok and other.ok and again.ok and fresh.ok
+    assert first.raw_path.shape[0] > 2, "test set-up: the path must come from OMPL, not the direct line"
+    assert not np.array_equal(other.raw_path, first.raw_path), "test set-up: the seed must change the answer"
+    for res in (again, fresh):
+        np.testing.assert_array_equal(res.raw_path, first.raw_path)
+        np.testing.assert_array_equal(res.path, first.path)
+
+
+def test_a_negative_seed_is_refused(robot: RobotModel, wall_problem) -> None:
+    _, ck = wall_problem
+    with pytest.raises(PlanningError, match="seed"):
+        PlannerConfig(seed=-1)
+    with pytest.raises(PlanningError, match="seed"):
+        make_planner("rrtconnect", robot, ck).plan(Q_START, Q_GOAL, seed=-3)
