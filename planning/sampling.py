@@ -20,6 +20,10 @@
    query is planned again (same resolution, then the re-check resolution) in the time left; only then is the
    status ``RECHECK_FAILED``.
 
+Timing: ``PlanResult.total_s`` is the whole ``plan()`` call (perf_counter), with its parts ``search_s`` (the OMPL
+solves), ``simplify_s`` (simplification) and ``check_s`` (start/goal checks, the direct line, the dense re-check and
+the repair); the rest of the total is OMPL's set-up and release.
+
 Seeding: OMPL draws the seed of every random generator it creates from one process-wide seed generator.
 ``ompl.util.RNG.setSeed`` re-seeds that generator even after generators were created (OMPL then logs an error,
 silenced here), and every OMPL object of a query is created inside ``plan()``; so a seed (``config.seed`` or the
@@ -121,32 +125,41 @@ class PlanResult:
         status: see ``PlanStatus``.
         path: (k, n) the returned (simplified, re-checked) path; empty (0, n) on failure.
         raw_path: (k, n) the planner's path before simplification (empty if none).
-        planning_time: wall time of the OMPL solve (s).
-        simplify_time: wall time of simplification (s).
         length: L2 joint-space length of ``path`` (rad).
         raw_length: L2 length of ``raw_path`` (rad).
         checks: validity checks (collision queries) spent, re-check included.
+        total_s: wall time of the whole ``plan()`` call (s); the parts below add up to no more than it.
+        search_s: wall time of the OMPL solves (s), every attempt included.
+        simplify_s: wall time of simplification (s).
+        check_s: wall time of the start/goal checks, the direct-line check, the dense re-check and the repair of
+            failing segments (s).
         reason: human-readable explanation (empty when solved cleanly).
-        recheck_time: wall time of the dense re-check (s).
         repaired: segments re-planned after failing the dense re-check.
+        extras: further facts of the query (``attempts`` when it was planned again).
     """
 
     status: PlanStatus
     path: np.ndarray
     raw_path: np.ndarray
-    planning_time: float
-    simplify_time: float
     length: float
     raw_length: float
     checks: int
+    total_s: float
+    search_s: float
+    simplify_s: float
+    check_s: float
     reason: str = ""
-    recheck_time: float = 0.0
     repaired: int = 0
     extras: dict = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
         return self.status is PlanStatus.SOLVED
+
+    @property
+    def planning_time(self) -> float:
+        """Wall time of the whole ``plan()`` call (s): ``total_s``."""
+        return self.total_s
 
 
 def _check_seed(seed: int | None) -> None:
@@ -438,7 +451,11 @@ class SamplingPlanner:
             q_goal: (n,) goal configuration (rad).
             seed: seed of this call (>= 0), in place of ``config.seed``; OMPL is re-seeded with it before the
                 call creates any OMPL object, so the answer does not depend on earlier queries.
+
+        Returns:
+            The result; ``total_s`` is the wall time of this whole call.
         """
+        t_call = time.perf_counter()
         cfg = self.config
         _check_seed(seed)
         seed = cfg.seed if seed is None else seed
@@ -446,54 +463,78 @@ class SamplingPlanner:
             _reseed_ompl(seed)
         rng = np.random.default_rng(seed)
         res = self._plan_once(q_start, q_goal, rng)
-        spent = res.planning_time + res.simplify_time + res.recheck_time
         attempts = [cfg.resolution, cfg.recheck_resolution] if cfg.resolution > cfg.recheck_resolution else []
         for k, resolution in enumerate(attempts, start=2):
             if res.status is not PlanStatus.RECHECK_FAILED:
                 break
-            left = max(0.5, cfg.time_limit - spent)
+            left = max(0.5, cfg.time_limit - (time.perf_counter() - t_call))
             retry = SamplingPlanner(self.robot, self.checker, replace(cfg, resolution=resolution, time_limit=left))
             again = retry._plan_once(q_start, q_goal, rng)
-            spent += again.planning_time + again.simplify_time + again.recheck_time
             res = replace(
                 again,
-                planning_time=res.planning_time + again.planning_time,
-                simplify_time=res.simplify_time + again.simplify_time,
-                recheck_time=res.recheck_time + again.recheck_time,
+                search_s=res.search_s + again.search_s,
+                simplify_s=res.simplify_s + again.simplify_s,
+                check_s=res.check_s + again.check_s,
                 checks=res.checks + again.checks,
                 reason=f"attempt {k} (resolution {resolution} rad) after a failed re-check; {again.reason}",
                 extras={**again.extras, "attempts": k},
             )
-        return res
+        return replace(res, total_s=time.perf_counter() - t_call)
 
     def _plan_once(self, q_start, q_goal, rng: np.random.Generator) -> PlanResult:
+        """One attempt: checks, direct line, OMPL, simplification, re-check (``total_s``: this attempt's time)."""
         cfg = self.config
+        t_call = time.perf_counter()
         q_start = self._as_q(q_start, "q_start")
         q_goal = self._as_q(q_goal, "q_goal")
         n = self.robot.n
         empty = np.zeros((0, n))
         checks0 = self.checker.checks
-        t_all = time.perf_counter()
+
+        def failure(status: PlanStatus, reason: str, search_s: float, check_s: float) -> PlanResult:
+            return PlanResult(
+                status=status,
+                path=empty,
+                raw_path=empty,
+                length=0.0,
+                raw_length=0.0,
+                checks=self.checker.checks - checks0,
+                total_s=time.perf_counter() - t_call,
+                search_s=search_s,
+                simplify_s=0.0,
+                check_s=check_s,
+                reason=reason,
+            )
+
         for q, which, st in ((q_start, "start", PlanStatus.START_INVALID), (q_goal, "goal", PlanStatus.GOAL_INVALID)):
             why = self._endpoint_problem(q, which)
             if why:
-                return PlanResult(st, empty, empty, 0.0, 0.0, 0.0, 0.0, self.checker.checks - checks0, why)
+                return failure(st, why, 0.0, time.perf_counter() - t_call)
         valid = self._validity()
         fine_ok = segment_checker(valid, cfg.recheck_resolution)
         # a direct line first: trivial problems need no sampling
-        if fine_ok(q_start, q_goal):
+        direct = fine_ok(q_start, q_goal)
+        check_s = time.perf_counter() - t_call
+        if direct:
             path = np.vstack([q_start, q_goal])
-            dt = time.perf_counter() - t_all
-            return self._finish(path, path, dt, 0.0, checks0, fine_ok, "direct line")
+            return self._finish(
+                path,
+                path,
+                checks0,
+                fine_ok,
+                "direct line",
+                t_call=t_call,
+                search_s=0.0,
+                simplify_s=0.0,
+                check_s=check_s,
+            )
         holder = None
         try:
-            raw, dt, reason, holder = self._ompl_solve(
+            raw, search_s, reason, holder = self._ompl_solve(
                 q_start, q_goal, self._validity(False), cfg.time_limit, cfg.resolution
             )
             if raw is None:
-                return PlanResult(
-                    PlanStatus.TIMEOUT, empty, empty, dt, 0.0, 0.0, 0.0, self.checker.checks - checks0, reason
-                )
+                return failure(PlanStatus.TIMEOUT, reason, search_s, check_s)
             t1 = time.perf_counter()
             path = raw
             method = "none"
@@ -507,17 +548,38 @@ class SamplingPlanner:
                     states = ss.getSolutionPath().getStates()
                     path = np.array([s[0:n] for s in states], dtype=float)
                     path[0], path[-1] = q_start, q_goal
-            simplify_time = time.perf_counter() - t1
+            simplify_s = time.perf_counter() - t1
         except RuntimeError as exc:
-            return PlanResult(
-                PlanStatus.ERROR, empty, empty, 0.0, 0.0, 0.0, 0.0, self.checker.checks - checks0, str(exc)
-            )
+            return failure(PlanStatus.ERROR, str(exc), 0.0, check_s)
         finally:
             self._release(holder)
             holder = None
-        return self._finish(path, raw, dt, simplify_time, checks0, fine_ok, f"simplifier {method}")
+        return self._finish(
+            path,
+            raw,
+            checks0,
+            fine_ok,
+            f"simplifier {method}",
+            t_call=t_call,
+            search_s=search_s,
+            simplify_s=simplify_s,
+            check_s=check_s,
+        )
 
-    def _finish(self, path, raw, dt, simplify_time, checks0, fine_ok, note: str) -> PlanResult:
+    def _finish(
+        self,
+        path: np.ndarray,
+        raw: np.ndarray,
+        checks0: int,
+        fine_ok: Callable[[np.ndarray, np.ndarray], bool],
+        note: str,
+        *,
+        t_call: float,
+        search_s: float,
+        simplify_s: float,
+        check_s: float,
+    ) -> PlanResult:
+        """Dense re-check (and repair) of ``path`` (k, n); ``check_s`` is the checking time spent before it (s)."""
         cfg = self.config
         t2 = time.perf_counter()
         check = self.checker.check_path(path, cfg.recheck_resolution)
@@ -529,39 +591,29 @@ class SamplingPlanner:
             bad = [q for q in path if self.robot.sigma_min(q) < cfg.sigma_min_margin]
             if bad:
                 check = replace(check, ok=False)
-        recheck_time = time.perf_counter() - t2
-        checks = self.checker.checks - checks0
-        if not check.ok:
+        check_s += time.perf_counter() - t2
+        if check.ok:
+            reason = note if repaired == 0 else f"{note}; {repaired} segment(s) re-planned at the fine resolution"
+        else:
             reason = (
                 f"dense re-check at {cfg.recheck_resolution} rad failed on segment {check.first_bad_index} "
                 f"at q={np.round(check.first_bad_q, 4).tolist() if check.first_bad_q is not None else None} "
                 f"(pairs {check.pairs})"
             )
-            return PlanResult(
-                PlanStatus.RECHECK_FAILED,
-                np.zeros((0, self.robot.n)),
-                raw,
-                dt,
-                simplify_time,
-                0.0,
-                path_length(raw),
-                checks,
-                reason,
-                recheck_time,
-                repaired,
-            )
+            path = np.zeros((0, self.robot.n))
         return PlanResult(
-            PlanStatus.SOLVED,
-            path,
-            raw,
-            dt,
-            simplify_time,
-            path_length(path),
-            path_length(raw),
-            checks,
-            note if repaired == 0 else f"{note}; {repaired} segment(s) re-planned at the fine resolution",
-            recheck_time,
-            repaired,
+            status=PlanStatus.SOLVED if check.ok else PlanStatus.RECHECK_FAILED,
+            path=path,
+            raw_path=raw,
+            length=path_length(path),
+            raw_length=path_length(raw),
+            checks=self.checker.checks - checks0,
+            total_s=time.perf_counter() - t_call,
+            search_s=search_s,
+            simplify_s=simplify_s,
+            check_s=check_s,
+            reason=reason,
+            repaired=repaired,
         )
 
     def _repair(self, path: np.ndarray, fine_ok, rounds: int = 2) -> tuple[np.ndarray, int, object]:

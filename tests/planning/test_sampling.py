@@ -1,4 +1,5 @@
-"""OMPL planning: a wall the straight line crosses, invalid goals, every registered planner, per-query seeding."""
+"""OMPL planning: a wall the straight line crosses, invalid goals, every registered planner, the timing
+of a call and its parts, per-query seeding."""
 
 from __future__ import annotations
 
@@ -121,6 +122,30 @@ def test_restarts_still_return_a_checked_path(robot: RobotModel, wall_problem) -
     assert ck.check_path(res.path, 0.01).ok
     with pytest.raises(PlanningError, match="restart"):
         PlannerConfig(restart=0.0)
+
+
+def _assert_parts_within_total(res) -> None:
+    parts = (res.search_s, res.simplify_s, res.check_s)
+    assert all(p >= 0.0 for p in parts), parts
+    assert sum(parts) <= res.total_s, (parts, res.total_s)
+    assert res.planning_time == res.total_s
+
+
+def test_timing_parts_add_up_to_no_more_than_the_whole_call(robot: RobotModel, wall_problem) -> None:
+    _, ck = wall_problem
+    around = make_planner("rrtconnect", robot, ck, seed=4).plan(Q_START, Q_GOAL)
+    assert around.ok, around.reason
+    _assert_parts_within_total(around)
+    assert around.search_s > 0.0 and around.simplify_s > 0.0 and around.check_s > 0.0
+    near = Q_START + 0.05
+    direct = make_planner("rrtconnect", robot, ck, seed=4).plan(Q_START, near)
+    assert direct.ok and direct.reason == "direct line"
+    _assert_parts_within_total(direct)
+    assert direct.search_s == 0.0 and direct.simplify_s == 0.0 and direct.check_s > 0.0
+    blocked = make_planner("rrtconnect", robot, ck).plan(Q_START, (Q_START + Q_GOAL) / 2)
+    assert blocked.status is PlanStatus.GOAL_INVALID
+    _assert_parts_within_total(blocked)
+    assert blocked.search_s == 0.0 and blocked.check_s > 0.0
 
 
 def test_same_problem_same_path_whatever_ran_before(robot: RobotModel, wall_problem) -> None:
