@@ -59,6 +59,10 @@ SIMPLIFIERS = ("auto", "shortcut", "ompl", "none")
 class PlannerConfig:
     """Options of a sampling-based planner.
 
+    The defaults are the tuned settings of ``megapick bench mbm`` (``docs/planning-benchmarks.md``): a coarse
+    planning resolution (the dense re-check at ``recheck_resolution`` and its repair catch what it misses), a
+    short planner range (it solves narrow passages such as the MotionBenchMaker cage) and 0.3 s of shortcutting.
+
     Attributes:
         planner: registry name (see ``planning.registry.PLANNERS``).
         time_limit: planning budget (s); asymptotically optimal planners use all of it.
@@ -78,10 +82,10 @@ class PlannerConfig:
 
     planner: str = "rrtconnect"
     time_limit: float = 5.0
-    resolution: float = 0.01
+    resolution: float = 0.1
     simplify: bool = True
-    simplify_time: float = 1.0
-    range: float | None = None
+    simplify_time: float = 0.3
+    range: float | None = 0.5
     sigma_min_margin: float | None = None
     seed: int | None = None
     recheck_resolution: float = 0.01

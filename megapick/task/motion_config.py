@@ -26,6 +26,9 @@ class MotionConfig:
         target_keepout: blocks within this xy distance of the target are the stack below it, left out of the
             world for the place descent and the retreat (m).
         simplify_time: OMPL simplification budget (s).
+        planner_range: step length of the sampling planners (rad); None: OMPL's own (20 % of the joint space's
+            extent). The free moves are planned at ``check_resolution`` with this range, not at the library's
+            benchmark-tuned defaults.
         seed_free_speed: seed-linear tool speed of free moves (m/s).
         seed_near_speed: seed-linear tool speed near the blocks (m/s).
         seed_approach_height: seed-linear height of the poses above the grasp and the release (m); the seed
@@ -53,6 +56,7 @@ class MotionConfig:
     recheck_rate: float = 100.0
     target_keepout: float = 0.03
     simplify_time: float = 0.3
+    planner_range: float | None = None
     seed_free_speed: float = 0.3
     seed_near_speed: float = 0.1
     seed_approach_height: float = 0.18

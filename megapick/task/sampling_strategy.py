@@ -138,6 +138,7 @@ class SamplingStrategy(PickAndPlaceStrategy):
             simplify=self.spec.simplify,
             simplify_time=self.config.simplify_time,
             resolution=self.config.check_resolution,
+            range=self.config.planner_range,
             seed=self.seed if not SamplingStrategy._ompl_seeded else None,
             sigma_min_margin=margin,
         )

@@ -1,12 +1,15 @@
-"""OMPL planning: a wall the straight line crosses, invalid goals, every registered planner, the timing
-of a call and its parts, per-query seeding."""
+"""OMPL planning: a wall the straight line crosses, invalid goals, every registered planner, the tuned defaults,
+the timing of a call and its parts, per-query seeding."""
 
 from __future__ import annotations
+
+import argparse
 
 import numpy as np
 import pytest
 
 from megapick import ROBOT_SRDF, ROBOT_URDF, TCP_FRAME
+from megapick.eval.bench import mbm as mbm_bench
 from planning.collision import CollisionChecker, CollisionWorld
 from planning.errors import PlanningError
 from planning.registry import PLANNERS, make_planner
@@ -122,6 +125,17 @@ def test_restarts_still_return_a_checked_path(robot: RobotModel, wall_problem) -
     assert ck.check_path(res.path, 0.01).ok
     with pytest.raises(PlanningError, match="restart"):
         PlannerConfig(restart=0.0)
+
+
+def test_defaults_are_the_benchmark_tuned_settings() -> None:
+    cfg = PlannerConfig()
+    assert (cfg.resolution, cfg.range, cfg.simplify_time) == (0.1, 0.5, 0.3)
+    parser = argparse.ArgumentParser()
+    mbm_bench.add_arguments(parser)
+    bench = parser.parse_args([])
+    assert cfg.time_limit == bench.time_limit and cfg.resolution == bench.resolution and cfg.range == bench.range
+    assert cfg.simplify_time == bench.simplify_time and cfg.simplifier == bench.simplifier
+    assert cfg.restart == bench.restart
 
 
 def _assert_parts_within_total(res) -> None:
