@@ -20,9 +20,16 @@
    query is planned again (same resolution, then the re-check resolution) in the time left; only then is the
    status ``RECHECK_FAILED``.
 
-OMPL's random seed is global: ``config.seed`` calls ``ompl.util.RNG.setSeed(seed + 1)`` (OMPL rejects 0); OMPL
-honours it only before its first random number generator is created, so runs in one process are repeatable only
-for the first query.
+Timing: ``PlanResult.total_s`` is the whole ``plan()`` call (perf_counter), with its parts ``search_s`` (the OMPL
+solves), ``simplify_s`` (simplification) and ``check_s`` (start/goal checks, the direct line, the dense re-check and
+the repair); the rest of the total is OMPL's set-up and release.
+
+Seeding: OMPL draws the seed of every random generator it creates from one process-wide seed generator.
+``ompl.util.RNG.setSeed`` re-seeds that generator even after generators were created (OMPL then logs an error,
+silenced here), and every OMPL object of a query is created inside ``plan()``; so a seed (``config.seed`` or the
+``seed`` argument of ``plan``) re-seeds OMPL at the start of each call (with ``seed + 1``: OMPL rejects 0) and seeds
+the shortcutter's numpy generator, and the same query gives the same path whatever was planned before it (as long
+as no time budget cuts the search or the shortcutting short). Without a seed OMPL's stream simply continues.
 """
 
 from __future__ import annotations
@@ -52,6 +59,10 @@ SIMPLIFIERS = ("auto", "shortcut", "ompl", "none")
 class PlannerConfig:
     """Options of a sampling-based planner.
 
+    The defaults are the tuned settings of ``megapick bench mbm`` (``docs/planning-benchmarks.md``): a coarse
+    planning resolution (the dense re-check at ``recheck_resolution`` and its repair catch what it misses), a
+    short planner range (it solves narrow passages such as the MotionBenchMaker cage) and 0.3 s of shortcutting.
+
     Attributes:
         planner: registry name (see ``planning.registry.PLANNERS``).
         time_limit: planning budget (s); asymptotically optimal planners use all of it.
@@ -60,7 +71,9 @@ class PlannerConfig:
         simplify_time: simplification budget (s).
         range: planner step length (rad); None keeps OMPL's default (20 % of the space's extent).
         sigma_min_margin: reject configurations whose Jacobian's smallest singular value is below this.
-        seed: OMPL RNG seed (global in OMPL; see the module docstring), and the seed of the shortcutter.
+        seed: seed of each ``plan()`` call (>= 0): OMPL is re-seeded with it at the start of the call and the
+            shortcutter draws from ``numpy.random.default_rng(seed)`` (see the module docstring); None: OMPL's
+            process-wide stream continues and the shortcutter is seeded from the operating system.
         recheck_resolution: dense re-check step of the returned path (rad, L-inf), at most 0.01.
         simplifier: "auto" | "shortcut" | "ompl" | "none".
         restart: for planners that stop at their first solution, start a fresh search every ``restart``
@@ -69,10 +82,10 @@ class PlannerConfig:
 
     planner: str = "rrtconnect"
     time_limit: float = 5.0
-    resolution: float = 0.01
+    resolution: float = 0.1
     simplify: bool = True
-    simplify_time: float = 1.0
-    range: float | None = None
+    simplify_time: float = 0.3
+    range: float | None = 0.5
     sigma_min_margin: float | None = None
     seed: int | None = None
     recheck_resolution: float = 0.01
@@ -96,6 +109,7 @@ class PlannerConfig:
             raise PlanningError(f"restart must be positive (s) or None, got {self.restart}")
         if self.simplifier not in SIMPLIFIERS:
             raise PlanningError(f"unknown simplifier '{self.simplifier}'; known: {SIMPLIFIERS}")
+        _check_seed(self.seed)
 
 
 class PlanStatus(Enum):
@@ -115,26 +129,30 @@ class PlanResult:
         status: see ``PlanStatus``.
         path: (k, n) the returned (simplified, re-checked) path; empty (0, n) on failure.
         raw_path: (k, n) the planner's path before simplification (empty if none).
-        planning_time: wall time of the OMPL solve (s).
-        simplify_time: wall time of simplification (s).
         length: L2 joint-space length of ``path`` (rad).
         raw_length: L2 length of ``raw_path`` (rad).
         checks: validity checks (collision queries) spent, re-check included.
+        total_s: wall time of the whole ``plan()`` call (s); the parts below add up to no more than it.
+        search_s: wall time of the OMPL solves (s), every attempt included.
+        simplify_s: wall time of simplification (s).
+        check_s: wall time of the start/goal checks, the direct-line check, the dense re-check and the repair of
+            failing segments (s).
         reason: human-readable explanation (empty when solved cleanly).
-        recheck_time: wall time of the dense re-check (s).
         repaired: segments re-planned after failing the dense re-check.
+        extras: further facts of the query (``attempts`` when it was planned again).
     """
 
     status: PlanStatus
     path: np.ndarray
     raw_path: np.ndarray
-    planning_time: float
-    simplify_time: float
     length: float
     raw_length: float
     checks: int
+    total_s: float
+    search_s: float
+    simplify_s: float
+    check_s: float
     reason: str = ""
-    recheck_time: float = 0.0
     repaired: int = 0
     extras: dict = field(default_factory=dict)
 
@@ -142,20 +160,32 @@ class PlanResult:
     def ok(self) -> bool:
         return self.status is PlanStatus.SOLVED
 
+    @property
+    def planning_time(self) -> float:
+        """Wall time of the whole ``plan()`` call (s): ``total_s``."""
+        return self.total_s
 
-_OMPL_SEED: list[int] = []
+
+def _check_seed(seed: int | None) -> None:
+    if seed is not None and not (isinstance(seed, (int, np.integer)) and seed >= 0):
+        raise PlanningError(f"seed must be an integer >= 0 or None, got {seed!r}")
 
 
-def _seed_ompl(seed: int) -> None:
-    """Seed OMPL's global RNG once per process (later calls are ignored by OMPL, with an error message)."""
-    if _OMPL_SEED:
-        if _OMPL_SEED[0] != seed:
-            log.debug("OMPL already seeded with %d; seed %d has no effect", _OMPL_SEED[0], seed)
-        return
+def _reseed_ompl(seed: int) -> None:
+    """Re-seed OMPL's process-wide seed generator: the OMPL objects created afterwards draw the same seeds.
+
+    OMPL logs an error when its generators were already in use ("changing seed now will not lead to deterministic
+    sampling") but re-seeds all the same; the message is silenced because every OMPL object of a query is created
+    after this call.
+    """
     from ompl import util as ou
 
-    ou.RNG.setSeed(seed + 1)  # OMPL ignores seed 0
-    _OMPL_SEED.append(seed)
+    level = ou.getLogLevel()
+    ou.setLogLevel(ou.LOG_NONE)
+    try:
+        ou.RNG.setSeed(int(seed) + 1)  # OMPL rejects 0
+    finally:
+        ou.setLogLevel(level)
 
 
 def _match_ompl_log_level() -> None:
@@ -304,7 +334,6 @@ class SamplingPlanner:
         if self.config.planner not in PLANNERS:
             raise PlanningError(f"unknown planner '{self.config.planner}'; known: {sorted(PLANNERS)}")
         self.spec = PLANNERS[self.config.planner]
-        self._rng = np.random.default_rng(self.config.seed)
 
     # --- helpers ---------------------------------------------------------------------------------
     def _validity(self, check_limits: bool = True) -> Callable[[np.ndarray], bool]:
@@ -414,90 +443,147 @@ class SamplingPlanner:
         gc.collect()
 
     # --- planning --------------------------------------------------------------------------------
-    def plan(self, q_start, q_goal) -> PlanResult:
+    def plan(self, q_start, q_goal, *, seed: int | None = None) -> PlanResult:
         """Plan a collision-free joint path from ``q_start`` (n,) to ``q_goal`` (n,) (rad).
 
         When the path fails the dense re-check even after repair, the query is planned again from scratch
         in the time left (at least 0.5 s): first at the same resolution (a new random search), then with
         motions checked at the re-check resolution.
+
+        Args:
+            q_start: (n,) start configuration (rad).
+            q_goal: (n,) goal configuration (rad).
+            seed: seed of this call (>= 0), in place of ``config.seed``; OMPL is re-seeded with it before the
+                call creates any OMPL object, so the answer does not depend on earlier queries.
+
+        Returns:
+            The result; ``total_s`` is the wall time of this whole call.
         """
+        t_call = time.perf_counter()
         cfg = self.config
-        res = self._plan_once(q_start, q_goal)
-        spent = res.planning_time + res.simplify_time + res.recheck_time
+        _check_seed(seed)
+        seed = cfg.seed if seed is None else seed
+        if seed is not None:
+            _reseed_ompl(seed)
+        rng = np.random.default_rng(seed)
+        res = self._plan_once(q_start, q_goal, rng)
         attempts = [cfg.resolution, cfg.recheck_resolution] if cfg.resolution > cfg.recheck_resolution else []
         for k, resolution in enumerate(attempts, start=2):
             if res.status is not PlanStatus.RECHECK_FAILED:
                 break
-            left = max(0.5, cfg.time_limit - spent)
+            left = max(0.5, cfg.time_limit - (time.perf_counter() - t_call))
             retry = SamplingPlanner(self.robot, self.checker, replace(cfg, resolution=resolution, time_limit=left))
-            retry._rng = self._rng
-            again = retry._plan_once(q_start, q_goal)
-            spent += again.planning_time + again.simplify_time + again.recheck_time
+            again = retry._plan_once(q_start, q_goal, rng)
             res = replace(
                 again,
-                planning_time=res.planning_time + again.planning_time,
-                simplify_time=res.simplify_time + again.simplify_time,
-                recheck_time=res.recheck_time + again.recheck_time,
+                search_s=res.search_s + again.search_s,
+                simplify_s=res.simplify_s + again.simplify_s,
+                check_s=res.check_s + again.check_s,
                 checks=res.checks + again.checks,
                 reason=f"attempt {k} (resolution {resolution} rad) after a failed re-check; {again.reason}",
                 extras={**again.extras, "attempts": k},
             )
-        return res
+        return replace(res, total_s=time.perf_counter() - t_call)
 
-    def _plan_once(self, q_start, q_goal) -> PlanResult:
+    def _plan_once(self, q_start, q_goal, rng: np.random.Generator) -> PlanResult:
+        """One attempt: checks, direct line, OMPL, simplification, re-check (``total_s``: this attempt's time)."""
         cfg = self.config
+        t_call = time.perf_counter()
         q_start = self._as_q(q_start, "q_start")
         q_goal = self._as_q(q_goal, "q_goal")
         n = self.robot.n
         empty = np.zeros((0, n))
         checks0 = self.checker.checks
-        t_all = time.perf_counter()
+
+        def failure(status: PlanStatus, reason: str, search_s: float, check_s: float) -> PlanResult:
+            return PlanResult(
+                status=status,
+                path=empty,
+                raw_path=empty,
+                length=0.0,
+                raw_length=0.0,
+                checks=self.checker.checks - checks0,
+                total_s=time.perf_counter() - t_call,
+                search_s=search_s,
+                simplify_s=0.0,
+                check_s=check_s,
+                reason=reason,
+            )
+
         for q, which, st in ((q_start, "start", PlanStatus.START_INVALID), (q_goal, "goal", PlanStatus.GOAL_INVALID)):
             why = self._endpoint_problem(q, which)
             if why:
-                return PlanResult(st, empty, empty, 0.0, 0.0, 0.0, 0.0, self.checker.checks - checks0, why)
+                return failure(st, why, 0.0, time.perf_counter() - t_call)
         valid = self._validity()
-        if cfg.seed is not None:
-            _seed_ompl(int(cfg.seed))
         fine_ok = segment_checker(valid, cfg.recheck_resolution)
         # a direct line first: trivial problems need no sampling
-        if fine_ok(q_start, q_goal):
+        direct = fine_ok(q_start, q_goal)
+        check_s = time.perf_counter() - t_call
+        if direct:
             path = np.vstack([q_start, q_goal])
-            dt = time.perf_counter() - t_all
-            return self._finish(path, path, dt, 0.0, checks0, fine_ok, "direct line")
+            return self._finish(
+                path,
+                path,
+                checks0,
+                fine_ok,
+                "direct line",
+                t_call=t_call,
+                search_s=0.0,
+                simplify_s=0.0,
+                check_s=check_s,
+            )
         holder = None
         try:
-            raw, dt, reason, holder = self._ompl_solve(
+            raw, search_s, reason, holder = self._ompl_solve(
                 q_start, q_goal, self._validity(False), cfg.time_limit, cfg.resolution
             )
             if raw is None:
-                return PlanResult(
-                    PlanStatus.TIMEOUT, empty, empty, dt, 0.0, 0.0, 0.0, self.checker.checks - checks0, reason
-                )
+                return failure(PlanStatus.TIMEOUT, reason, search_s, check_s)
             t1 = time.perf_counter()
             path = raw
             method = "none"
             if cfg.simplify and cfg.simplify_time > 0 and raw.shape[0] > 2:
                 method = "shortcut" if cfg.simplifier == "auto" else cfg.simplifier
                 if method == "shortcut":
-                    path = shortcut_path(raw, fine_ok, self._rng, cfg.simplify_time, point_ok=valid)
+                    path = shortcut_path(raw, fine_ok, rng, cfg.simplify_time, point_ok=valid)
                 elif method == "ompl":
                     ss = holder[0]
                     ss.simplifySolution(float(cfg.simplify_time))
                     states = ss.getSolutionPath().getStates()
                     path = np.array([s[0:n] for s in states], dtype=float)
                     path[0], path[-1] = q_start, q_goal
-            simplify_time = time.perf_counter() - t1
+            simplify_s = time.perf_counter() - t1
         except RuntimeError as exc:
-            return PlanResult(
-                PlanStatus.ERROR, empty, empty, 0.0, 0.0, 0.0, 0.0, self.checker.checks - checks0, str(exc)
-            )
+            return failure(PlanStatus.ERROR, str(exc), 0.0, check_s)
         finally:
             self._release(holder)
             holder = None
-        return self._finish(path, raw, dt, simplify_time, checks0, fine_ok, f"simplifier {method}")
+        return self._finish(
+            path,
+            raw,
+            checks0,
+            fine_ok,
+            f"simplifier {method}",
+            t_call=t_call,
+            search_s=search_s,
+            simplify_s=simplify_s,
+            check_s=check_s,
+        )
 
-    def _finish(self, path, raw, dt, simplify_time, checks0, fine_ok, note: str) -> PlanResult:
+    def _finish(
+        self,
+        path: np.ndarray,
+        raw: np.ndarray,
+        checks0: int,
+        fine_ok: Callable[[np.ndarray, np.ndarray], bool],
+        note: str,
+        *,
+        t_call: float,
+        search_s: float,
+        simplify_s: float,
+        check_s: float,
+    ) -> PlanResult:
+        """Dense re-check (and repair) of ``path`` (k, n); ``check_s`` is the checking time spent before it (s)."""
         cfg = self.config
         t2 = time.perf_counter()
         check = self.checker.check_path(path, cfg.recheck_resolution)
@@ -509,39 +595,29 @@ class SamplingPlanner:
             bad = [q for q in path if self.robot.sigma_min(q) < cfg.sigma_min_margin]
             if bad:
                 check = replace(check, ok=False)
-        recheck_time = time.perf_counter() - t2
-        checks = self.checker.checks - checks0
-        if not check.ok:
+        check_s += time.perf_counter() - t2
+        if check.ok:
+            reason = note if repaired == 0 else f"{note}; {repaired} segment(s) re-planned at the fine resolution"
+        else:
             reason = (
                 f"dense re-check at {cfg.recheck_resolution} rad failed on segment {check.first_bad_index} "
                 f"at q={np.round(check.first_bad_q, 4).tolist() if check.first_bad_q is not None else None} "
                 f"(pairs {check.pairs})"
             )
-            return PlanResult(
-                PlanStatus.RECHECK_FAILED,
-                np.zeros((0, self.robot.n)),
-                raw,
-                dt,
-                simplify_time,
-                0.0,
-                path_length(raw),
-                checks,
-                reason,
-                recheck_time,
-                repaired,
-            )
+            path = np.zeros((0, self.robot.n))
         return PlanResult(
-            PlanStatus.SOLVED,
-            path,
-            raw,
-            dt,
-            simplify_time,
-            path_length(path),
-            path_length(raw),
-            checks,
-            note if repaired == 0 else f"{note}; {repaired} segment(s) re-planned at the fine resolution",
-            recheck_time,
-            repaired,
+            status=PlanStatus.SOLVED if check.ok else PlanStatus.RECHECK_FAILED,
+            path=path,
+            raw_path=raw,
+            length=path_length(path),
+            raw_length=path_length(raw),
+            checks=self.checker.checks - checks0,
+            total_s=time.perf_counter() - t_call,
+            search_s=search_s,
+            simplify_s=simplify_s,
+            check_s=check_s,
+            reason=reason,
+            repaired=repaired,
         )
 
     def _repair(self, path: np.ndarray, fine_ok, rounds: int = 2) -> tuple[np.ndarray, int, object]:

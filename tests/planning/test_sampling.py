@@ -1,11 +1,15 @@
-"""OMPL planning: a wall the straight line crosses, invalid goals, every registered planner."""
+"""OMPL planning: a wall the straight line crosses, invalid goals, every registered planner, the tuned defaults,
+the timing of a call and its parts, per-query seeding."""
 
 from __future__ import annotations
+
+import argparse
 
 import numpy as np
 import pytest
 
 from megapick import ROBOT_SRDF, ROBOT_URDF, TCP_FRAME
+from megapick.eval.bench import mbm as mbm_bench
 from planning.collision import CollisionChecker, CollisionWorld
 from planning.errors import PlanningError
 from planning.registry import PLANNERS, make_planner
@@ -121,3 +125,64 @@ def test_restarts_still_return_a_checked_path(robot: RobotModel, wall_problem) -
     assert ck.check_path(res.path, 0.01).ok
     with pytest.raises(PlanningError, match="restart"):
         PlannerConfig(restart=0.0)
+
+
+def test_defaults_are_the_benchmark_tuned_settings() -> None:
+    cfg = PlannerConfig()
+    assert (cfg.resolution, cfg.range, cfg.simplify_time) == (0.1, 0.5, 0.3)
+    parser = argparse.ArgumentParser()
+    mbm_bench.add_arguments(parser)
+    bench = parser.parse_args([])
+    assert cfg.time_limit == bench.time_limit and cfg.resolution == bench.resolution and cfg.range == bench.range
+    assert cfg.simplify_time == bench.simplify_time and cfg.simplifier == bench.simplifier
+    assert cfg.restart == bench.restart
+
+
+def _assert_parts_within_total(res) -> None:
+    parts = (res.search_s, res.simplify_s, res.check_s)
+    assert all(p >= 0.0 for p in parts), parts
+    assert sum(parts) <= res.total_s, (parts, res.total_s)
+    assert res.planning_time == res.total_s
+
+
+def test_timing_parts_add_up_to_no_more_than_the_whole_call(robot: RobotModel, wall_problem) -> None:
+    _, ck = wall_problem
+    around = make_planner("rrtconnect", robot, ck, seed=4).plan(Q_START, Q_GOAL)
+    assert around.ok, around.reason
+    _assert_parts_within_total(around)
+    assert around.search_s > 0.0 and around.simplify_s > 0.0 and around.check_s > 0.0
+    near = Q_START + 0.05
+    direct = make_planner("rrtconnect", robot, ck, seed=4).plan(Q_START, near)
+    assert direct.ok and direct.reason == "direct line"
+    _assert_parts_within_total(direct)
+    assert direct.search_s == 0.0 and direct.simplify_s == 0.0 and direct.check_s > 0.0
+    blocked = make_planner("rrtconnect", robot, ck).plan(Q_START, (Q_START + Q_GOAL) / 2)
+    assert blocked.status is PlanStatus.GOAL_INVALID
+    _assert_parts_within_total(blocked)
+    assert blocked.search_s == 0.0 and blocked.check_s > 0.0
+
+
+def test_same_problem_same_path_whatever_ran_before(robot: RobotModel, wall_problem) -> None:
+    _, ck = wall_problem
+    # a large simplification budget, so that no time limit cuts the shortcutting short
+    planner = make_planner("rrtconnect", robot, ck, seed=5, simplify_time=30.0)
+    first = planner.plan(Q_START, Q_GOAL)
+    # other queries draw from OMPL's process-wide generators in between: another seed, no seed, the reverse problem
+    other = make_planner("rrtconnect", robot, ck, seed=9, simplify_time=30.0).plan(Q_START, Q_GOAL)
+    make_planner("rrtconnect", robot, ck).plan(Q_GOAL, Q_START)
+    again = planner.plan(Q_START, Q_GOAL)
+    fresh = make_planner("rrtconnect", robot, ck, simplify_time=30.0).plan(Q_START, Q_GOAL, seed=5)
+    assert first.ok and other.ok and again.ok and fresh.ok
+    assert first.raw_path.shape[0] > 2, "test set-up: the path must come from OMPL, not the direct line"
+    assert not np.array_equal(other.raw_path, first.raw_path), "test set-up: the seed must change the answer"
+    for res in (again, fresh):
+        np.testing.assert_array_equal(res.raw_path, first.raw_path)
+        np.testing.assert_array_equal(res.path, first.path)
+
+
+def test_a_negative_seed_is_refused(robot: RobotModel, wall_problem) -> None:
+    _, ck = wall_problem
+    with pytest.raises(PlanningError, match="seed"):
+        PlannerConfig(seed=-1)
+    with pytest.raises(PlanningError, match="seed"):
+        make_planner("rrtconnect", robot, ck).plan(Q_START, Q_GOAL, seed=-3)
