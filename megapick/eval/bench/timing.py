@@ -160,7 +160,7 @@ def run(args: argparse.Namespace) -> int:
         for p in problems:
             ck = CollisionChecker(robot, p.world)
             plan = make_planner(
-                "rrtconnect", robot, ck, time_limit=5.0, resolution=0.1, range=0.5, seed=args.seed
+                "rrtconnect", robot, ck, time_limit=5.0, resolution=0.1, range=0.5, simplify_time=1.0, seed=args.seed
             ).plan(p.start, p.goal)
             if plan.ok:
                 rows.append(_row(p.name, retime(plan.path, limits, checker=ck), ck, plan.path))
