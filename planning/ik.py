@@ -50,6 +50,8 @@ __all__ = ["IKConfig", "IKResult", "IKSolver", "IKStatus", "pose_error", "wrappe
 
 _SOLVERS = ("lm", "ipopt")
 _UNBOUNDED = 1e6
+_TWO_PI = 2 * np.pi
+_LIMIT_SLACK = 1e-9  # rad or m: how far outside its limits a joint may lie and still count as inside
 
 
 class IKStatus(Enum):
@@ -202,6 +204,13 @@ class IKSolver:
         self.lower = np.asarray(robot.lower, float).copy()
         self.upper = np.asarray(robot.upper, float).copy()
         self.revolute = self.kin.revolute_mask
+        self._lower_list, self._upper_list = self.lower.tolist(), self.upper.tolist()
+        self._lower_slack = [x - _LIMIT_SLACK for x in self._lower_list]
+        self._upper_slack = [x + _LIMIT_SLACK for x in self._upper_list]
+        self._revolute_indices = [int(i) for i in np.flatnonzero(self.revolute)]
+        # the random seeds are the same on every call: drawn once
+        rng = np.random.default_rng(self.config.seed)
+        self._random_seeds = [rng.uniform(self.lower, self.upper) for _ in range(self.config.seeds)]
         self._build()
         log.debug("IK on frame %s with %s", self.frame, self.config.solver)
 
@@ -281,11 +290,11 @@ class IKSolver:
         par = np.concatenate([T_target[:3, 3], T_target[:3, :3].ravel(order="F"), lo, hi])
         fold = self._lm[free_yaw]
         it = 0
-        ep, er = self._errors(q, T_target, free_yaw)
+        ep = er = np.inf
         best = np.inf
         w = cfg.rot_weight
         while it < cfg.max_iter:
-            q = np.asarray(fold(q, par), float).ravel()
+            q = fold(q, par).full().ravel()
             it += cfg.chunk
             ep, er = self._errors(q, T_target, free_yaw)
             if self._converged(ep, er):
@@ -298,27 +307,36 @@ class IKSolver:
 
     # --- seeds and branches ----------------------------------------------------------------------
     def _seeds(self, q_current: np.ndarray | None) -> list[np.ndarray]:
-        seeds = []
-        if q_current is not None:
-            seeds.append(q_current)
+        """The general seeds: ``q_current`` (if given), home, then the random configurations."""
+        seeds = [] if q_current is None else [q_current]
         seeds.append(np.clip(self.robot.home, self.lower, self.upper))
-        rng = np.random.default_rng(self.config.seed)
-        seeds.extend(rng.uniform(self.lower, self.upper) for _ in range(self.config.seeds))
+        seeds.extend(self._random_seeds)
         return seeds
 
     def _shift(self, q: np.ndarray, ref: np.ndarray) -> np.ndarray | None:
-        """Equivalent of ``q`` (revolute joints shifted by 2 pi k) closest to ``ref`` inside the limits, or None."""
-        out = q.copy()
-        for i in np.flatnonzero(self.revolute):
-            k = np.round((ref[i] - q[i]) / (2 * np.pi))
-            cands = q[i] + 2 * np.pi * np.array([k - 1, k, k + 1])
-            inside = cands[(cands >= self.lower[i] - 1e-9) & (cands <= self.upper[i] + 1e-9)]
-            if inside.size == 0:
+        """Equivalent of ``q`` (revolute joints shifted by 2 pi k) closest to ``ref`` inside the limits, or None.
+
+        Each revolute joint takes, of its values shifted by 2 pi (k - 1), 2 pi k and 2 pi (k + 1) (k the rounded
+        turns to ``ref``), the one inside the limits closest to ``ref`` (the first on a tie). Plain floats: for
+        six joints this is several times faster than numpy on arrays this small.
+        """
+        out, r = q.tolist(), ref.tolist()
+        lo, hi = self._lower_slack, self._upper_slack
+        for i in self._revolute_indices:
+            k = round((r[i] - out[i]) / _TWO_PI)
+            best = None
+            for turns in (k - 1, k, k + 1):
+                c = out[i] + _TWO_PI * turns
+                if lo[i] <= c <= hi[i] and (best is None or abs(c - r[i]) < abs(best - r[i])):
+                    best = c
+            if best is None:
                 return None
-            out[i] = inside[np.argmin(np.abs(inside - ref[i]))]
-        if np.any(out < self.lower - 1e-9) or np.any(out > self.upper + 1e-9):
-            return None
-        return np.clip(out, self.lower, self.upper)
+            out[i] = best
+        for i, x in enumerate(out):
+            if not lo[i] <= x <= hi[i]:
+                return None
+            out[i] = min(max(x, self._lower_list[i]), self._upper_list[i])
+        return np.array(out)
 
     def _check(self, T_target: np.ndarray, q_current) -> tuple[np.ndarray, np.ndarray | None]:
         T = np.asarray(T_target, dtype=float)
