@@ -15,14 +15,19 @@ Two CasADi solvers behind one interface (``IKConfig.solver``):
 Targets are a full 6-D pose or, with ``free_yaw``, a pose whose rotation about the tool z axis
 is free (the tool z must match the target's z: top-down grasps of symmetric blocks).
 
-Seeds are tried in this order: ``q_current`` (if given), the robot's home, then random
-configurations drawn from ``numpy.random.default_rng(IKConfig.seed)`` (the same seeds on every
-call, so a solve is deterministic). :meth:`IKSolver.solve` stops at the first solution whose
-``sigma_min`` clears the margin; :meth:`IKSolver.solve_all` tries every seed and returns the
-distinct branches (joint distance above ``IKConfig.distinct`` after wrapping revolute joints
-modulo 2 pi), ranked by the margin first and then by closeness to ``q_current`` (or home).
-Revolute solutions are shifted by multiples of 2 pi, inside the limits, to lie closest to that
-reference.
+Seeds are tried in this order: ``q_current`` (if given), then, for an arm with a UR-type geometry
+(detected from the model by :mod:`planning.ik_closed_form`), its closed-form solutions nearest
+the reference first, each polished by the same solver; then the robot's home and random
+configurations drawn once from ``numpy.random.default_rng(IKConfig.seed)`` (the same seeds on
+every call, so a solve is deterministic). The closed-form solutions are all the branches of a
+full pose, so home and the random seeds run only when they found nothing (other arms, poses
+outside the limits or out of reach, degenerate poses). With a free yaw the solutions form a
+family: ``q_current`` and home come first, then the closed-form seeds, then the random ones.
+:meth:`IKSolver.solve` stops at the first solution whose ``sigma_min`` clears the margin;
+:meth:`IKSolver.solve_all` tries every seed and returns the distinct branches (joint distance
+above ``IKConfig.distinct`` after wrapping revolute joints modulo 2 pi), ranked by the margin
+first and then by closeness to ``q_current`` (or home). Revolute solutions are shifted by
+multiples of 2 pi, inside the limits, to lie closest to that reference.
 
 Example:
     >>> ik = IKSolver(robot, IKConfig())
@@ -41,6 +46,7 @@ import casadi as ca
 import numpy as np
 
 from planning.errors import PlanningError
+from planning.ik_closed_form import ClosedFormIK
 from planning.robot import RobotModel
 from planning.symbolic import SymbolicKinematics
 
@@ -52,6 +58,7 @@ _SOLVERS = ("lm", "ipopt")
 _UNBOUNDED = 1e6
 _TWO_PI = 2 * np.pi
 _LIMIT_SLACK = 1e-9  # rad or m: how far outside its limits a joint may lie and still count as inside
+_POLISH_ITERATIONS = 2  # LM iterations of the first call from a closed-form seed (already exact to round-off)
 
 
 class IKStatus(Enum):
@@ -79,6 +86,8 @@ class IKConfig:
         rot_weight: weight (m/rad) of the rotation error against the position error.
         distinct: joint distance (rad, 2-norm after wrapping) above which two solutions are distinct branches.
         chunk: LM iterations per CasADi call between convergence checks.
+        closed_form: seed with the closed-form solutions when the arm has a UR-type geometry
+            (:mod:`planning.ik_closed_form`); other arms take the general seeds either way.
     """
 
     seeds: int = 16
@@ -91,6 +100,7 @@ class IKConfig:
     rot_weight: float = 0.2
     distinct: float = 0.1
     chunk: int = 10
+    closed_form: bool = True
 
     def __post_init__(self) -> None:
         if self.solver not in _SOLVERS:
@@ -178,6 +188,17 @@ class _Attempt:
     within_limits: bool = True
 
 
+@dataclass
+class _Search:
+    """What the seeds of one solve found: the branches ``(q, pos_error, rot_error, sigma_min)`` and counters."""
+
+    ref: np.ndarray
+    found: list[tuple[np.ndarray, float, float, float]] = field(default_factory=list)
+    best_fail: _Attempt | None = None
+    tried: int = 0
+    iterations: int = 0
+
+
 class IKSolver:
     """Multi-seed, branch-enumerating IK for one frame of a :class:`RobotModel`.
 
@@ -208,11 +229,17 @@ class IKSolver:
         self._lower_slack = [x - _LIMIT_SLACK for x in self._lower_list]
         self._upper_slack = [x + _LIMIT_SLACK for x in self._upper_list]
         self._revolute_indices = [int(i) for i in np.flatnonzero(self.revolute)]
+        self.closed_form = ClosedFormIK.detect(robot, self.frame) if self.config.closed_form else None
         # the random seeds are the same on every call: drawn once
         rng = np.random.default_rng(self.config.seed)
         self._random_seeds = [rng.uniform(self.lower, self.upper) for _ in range(self.config.seeds)]
         self._build()
-        log.debug("IK on frame %s with %s", self.frame, self.config.solver)
+        log.debug(
+            "IK on frame %s with %s, %s closed-form seeds",
+            self.frame,
+            self.config.solver,
+            "with" if self.closed_form is not None else "without",
+        )
 
     # --- CasADi graphs ---------------------------------------------------------------------------
     def _build(self) -> None:
@@ -243,6 +270,7 @@ class IKSolver:
         Jang_yaw = ca.mtimes(ca.SX.eye(3) - ca.mtimes(z, z.T), J[3:6, :])
 
         self._lm: dict[bool, ca.Function] = {}
+        self._lm_polish: dict[bool, ca.Function] = {}
         self._ipopt: dict[bool, ca.Function] = {}
         for free_yaw, er, Jang in ((False, er_full, J[3:6, :]), (True, er_yaw, Jang_yaw)):
             e = ca.vertcat(pt - p, er) * wvec
@@ -254,6 +282,7 @@ class IKSolver:
             q_next = ca.fmin(ca.fmax(q + dq, lo), hi)
             step = ca.Function("ik_lm_step", [q, P], [q_next])
             self._lm[free_yaw] = step.fold(cfg.chunk)
+            self._lm_polish[free_yaw] = step.fold(_POLISH_ITERATIONS)
             if cfg.solver == "ipopt":
                 rot_cost = ca.sumsqr(z - zt) if free_yaw else 0.5 * ca.sumsqr(R - Rt)
                 q0 = ca.SX.sym("q0", n)
@@ -275,7 +304,11 @@ class IKSolver:
     def _converged(self, ep: float, er: float) -> bool:
         return ep <= self.config.tol_pos and er <= self.config.tol_rot
 
-    def _run_seed(self, seed: np.ndarray, T_target: np.ndarray, free_yaw: bool, bounded: bool = True) -> _Attempt:
+    def _run_seed(
+        self, seed: np.ndarray, T_target: np.ndarray, free_yaw: bool, bounded: bool = True, polish: bool = False
+    ) -> _Attempt:
+        """Solve from one seed (n,). With ``polish`` (a closed-form seed) the first LM call runs only
+        ``_POLISH_ITERATIONS`` iterations, then the usual chunks follow if the pose is not reached yet."""
         cfg = self.config
         lo = self.lower if bounded else np.full(self.n, -_UNBOUNDED)
         hi = self.upper if bounded else np.full(self.n, _UNBOUNDED)
@@ -288,14 +321,15 @@ class IKSolver:
             ep, er = self._errors(q, T_target, free_yaw)
             return _Attempt(q, ep, er, it)
         par = np.concatenate([T_target[:3, 3], T_target[:3, :3].ravel(order="F"), lo, hi])
-        fold = self._lm[free_yaw]
         it = 0
         ep = er = np.inf
         best = np.inf
         w = cfg.rot_weight
         while it < cfg.max_iter:
+            first_polish = polish and it == 0
+            fold = self._lm_polish[free_yaw] if first_polish else self._lm[free_yaw]
             q = fold(q, par).full().ravel()
-            it += cfg.chunk
+            it += _POLISH_ITERATIONS if first_polish else cfg.chunk
             ep, er = self._errors(q, T_target, free_yaw)
             if self._converged(ep, er):
                 break
@@ -312,6 +346,14 @@ class IKSolver:
         seeds.append(np.clip(self.robot.home, self.lower, self.upper))
         seeds.extend(self._random_seeds)
         return seeds
+
+    def _nearest_inside(self, solutions: np.ndarray, ref: np.ndarray) -> list[np.ndarray]:
+        """Solutions ``(k, n)`` shifted by 2 pi k towards ``ref`` (n,), those inside the limits, nearest first."""
+        inside = [q for q in (self._shift(s, ref) for s in solutions) if q is not None]
+        if len(inside) < 2:
+            return inside
+        order = np.argsort(np.linalg.norm(np.array(inside) - ref, axis=1), kind="stable")
+        return [inside[i] for i in order]
 
     def _shift(self, q: np.ndarray, ref: np.ndarray) -> np.ndarray | None:
         """Equivalent of ``q`` (revolute joints shifted by 2 pi k) closest to ``ref`` inside the limits, or None.
@@ -352,31 +394,67 @@ class IKSolver:
                 raise PlanningError(f"q_current must be a finite ({self.n},) array, got {q_current}")
         return T, qc
 
+    def _try_seed(
+        self, search: _Search, seed: np.ndarray, T_target: np.ndarray, free_yaw: bool, polish: bool = False
+    ) -> bool:
+        """Run one seed and add its solution to ``search`` if it is a new branch; True if it clears the margin."""
+        att = self._run_seed(seed, T_target, free_yaw, polish=polish)
+        search.tried += 1
+        search.iterations += att.iterations
+        if not self._converged(att.pos_error, att.rot_error):
+            best = search.best_fail
+            if best is None or att.pos_error + att.rot_error < best.pos_error + best.rot_error:
+                search.best_fail = att
+            return False
+        q = self._shift(att.q, search.ref)
+        if q is None or self._known_branch(search, q):
+            return False
+        sig = self.robot.sigma_min(q, self.frame_id)
+        search.found.append((q, att.pos_error, att.rot_error, sig))
+        return sig >= self.config.sigma_min_margin
+
+    def _known_branch(self, search: _Search, q: np.ndarray) -> bool:
+        return any(wrapped_distance(q, f[0], self.revolute) <= self.config.distinct for f in search.found)
+
+    def _search(self, T_target: np.ndarray, q_current: np.ndarray | None, free_yaw: bool, stop_early: bool) -> _Search:
+        """Run the seeds in order until one clears the margin (``stop_early``) or all have run.
+
+        Full pose: ``q_current``, the closed-form solutions (nearest to the reference first), then home and the
+        random seeds. The closed-form solutions are all the pose's branches: when there are some and a branch
+        was found, the general seeds cannot add another and are skipped. Otherwise (no closed form for this
+        arm, none inside the limits, a degenerate pose) the general seeds run as for any arm.
+
+        Free yaw: the solutions form a family, of which the closed form gives the members at the target's own
+        yaw: ``q_current`` and home come first (their solutions keep a yaw close to theirs), then the
+        closed-form seeds, then the random ones.
+        """
+        ref = q_current if q_current is not None else np.clip(self.robot.home, self.lower, self.upper)
+        search = _Search(ref=ref)
+        first = [] if q_current is None else [q_current]
+        if free_yaw:
+            first.append(np.clip(self.robot.home, self.lower, self.upper))
+        for seed in first:
+            if self._try_seed(search, seed, T_target, free_yaw) and stop_early:
+                return search
+        solutions = self.closed_form.solutions(T_target) if self.closed_form is not None else np.empty((0, self.n))
+        for seed in self._nearest_inside(solutions, ref):
+            if self._known_branch(search, seed):  # the branch of q_current, or a double root
+                continue
+            if self._try_seed(search, seed, T_target, free_yaw, polish=True) and stop_early:
+                return search
+        if len(solutions) and search.found and not free_yaw:
+            return search
+        for seed in self._random_seeds if free_yaw else self._seeds(None):
+            if self._try_seed(search, seed, T_target, free_yaw) and stop_early:
+                break
+        return search
+
     def _enumerate(
         self, T_target, q_current, free_yaw: bool, stop_early: bool
     ) -> tuple[list[IKResult], int, int, _Attempt | None]:
         cfg = self.config
-        ref = q_current if q_current is not None else np.clip(self.robot.home, self.lower, self.upper)
-        found: list[tuple[np.ndarray, float, float, float]] = []  # q, ep, er, sigma
-        best_fail: _Attempt | None = None
-        tried = iters = 0
-        for seed in self._seeds(q_current):
-            att = self._run_seed(seed, T_target, free_yaw)
-            tried += 1
-            iters += att.iterations
-            if not self._converged(att.pos_error, att.rot_error):
-                if best_fail is None or att.pos_error + att.rot_error < best_fail.pos_error + best_fail.rot_error:
-                    best_fail = att
-                continue
-            q = self._shift(att.q, ref)
-            if q is None:
-                continue
-            if any(wrapped_distance(q, f[0], self.revolute) <= cfg.distinct for f in found):
-                continue
-            sig = self.robot.sigma_min(q, self.frame_id)
-            found.append((q, att.pos_error, att.rot_error, sig))
-            if stop_early and sig >= cfg.sigma_min_margin:
-                break
+        search = self._search(T_target, q_current, free_yaw, stop_early)
+        ref, found, tried, iters = search.ref, search.found, search.tried, search.iterations
         margin = cfg.sigma_min_margin
         found.sort(key=lambda f: (f[3] < margin, float(np.linalg.norm(f[0] - ref)) if f[3] >= margin else -f[3]))
         branches = [f[0] for f in found]
@@ -389,7 +467,7 @@ class IKSolver:
                 else f"sigma_min {sig:.3g} below the margin {margin:.3g} (near a singularity)"
             )
             results.append(IKResult(status, q, ep, er, sig, 0.0, branches, reason, tried, iters, free_yaw))
-        return results, tried, iters, best_fail
+        return results, tried, iters, search.best_fail
 
     def _failure(self, T_target, q_current, free_yaw, tried, iters, best: _Attempt | None, t0: float) -> IKResult:
         # can the pose be reached with the limits removed? then the limits are what stops it
