@@ -22,6 +22,7 @@ _EXPORTS = {
     "IKResult": "ik",
     "IKSolver": "ik",
     "IKStatus": "ik",
+    "ClosedFormIK": "ik_closed_form",
     "straight_line": "cartesian",
     "CartesianResult": "cartesian",
     "CartesianStatus": "cartesian",
