@@ -39,7 +39,7 @@ import numpy as np
 from megapick.errors import MegapickError
 from megapick.model import workcell
 from megapick.model.catalog import CATALOG, CLASS_NAMES, block_pose
-from megapick.model.geometry import rot_axis
+from megapick.model.geometry import rot_x, rot_y, rot_z
 
 log = logging.getLogger(__name__)
 
@@ -296,7 +296,9 @@ class Generator:
         spec = self.base_spec
         pos = np.asarray(spec.position, float) + rng.uniform(-1, 1, 3) * cfg.camera_jitter_m
         a = np.radians(rng.uniform(-1, 1, 3) * cfg.camera_jitter_deg)
-        rot = np.asarray(spec.rotation, float) @ rot_axis(0, a[0]) @ rot_axis(1, a[1]) @ rot_axis(2, a[2])
+        # the jitter about the optical y axis turns by -a[1]: the frames every dataset, benchmark and shipped
+        # weight was made from were drawn so, and a seed must keep giving the same frames
+        rot = np.asarray(spec.rotation, float) @ rot_x(a[0]) @ rot_y(-a[1]) @ rot_z(a[2])
         noise = rng.uniform(*cfg.depth_noise)
         width = round(spec.width * cfg.render_scale)
         height = round(spec.height * cfg.render_scale)

@@ -34,11 +34,6 @@ def rot_z(a: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def rot_axis(axis: int, a: float) -> np.ndarray:
-    """Rotation (3, 3) by ``a`` rad about the axis with index ``axis`` (0 = x, 1 = y, 2 = z)."""
-    return (rot_x, rot_y, rot_z)[axis](a)
-
-
 def rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """Rotation (3, 3) ``Rz(yaw) @ Ry(pitch) @ Rx(roll)``."""
     return rot_z(yaw) @ rot_y(pitch) @ rot_x(roll)
