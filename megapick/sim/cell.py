@@ -9,6 +9,7 @@ Quaternions are pybullet's (x, y, z, w) only inside this module: its API gives p
 from __future__ import annotations
 
 import logging
+import math
 import os
 import time as _time
 from collections.abc import Sequence
@@ -23,8 +24,9 @@ from megapick.errors import AssetError, MegapickError
 from megapick.model import workcell
 from megapick.model.catalog import CATALOG
 from megapick.sim.block_bodies import spawn_block
-from megapick.sim.camera import CameraSpec, Frame, SimCamera, attach_renderer, overview_model, quiet, release_client
+from megapick.sim.camera import CameraSpec, Frame, SimCamera, attach_renderer, look_at, quiet, release_client
 from megapick.sim.gripper import Gripper, GripperWait
+from perception.camera import CameraModel
 
 log = logging.getLogger(__name__)
 
@@ -45,6 +47,12 @@ COLORS = {
     "floor": (0.35, 0.36, 0.38, 1.0),
 }
 FLOOR = workcell.Box("floor", (0.5, 0.4, -0.01), (6.0, 6.0, 0.02))
+#: The overview camera (``Cell.overview_camera``, the run video): in front of the table and high above
+#: it, a little to the target side, looking down so that the table, its blocks, the target area and the
+#: arm fill a 16:9 frame (eye and target points in m, horizontal field of view in rad).
+OVERVIEW_EYE = (0.75, 1.75, 2.05)
+OVERVIEW_TARGET = (0.52, 0.42, 1.02)
+OVERVIEW_HFOV = math.radians(55.0)
 
 
 @dataclass(frozen=True)
@@ -446,14 +454,12 @@ class Cell:
         return self.camera.capture(noise=noise)
 
     def overview_camera(self, width: int = 1280, height: int = 720) -> SimCamera:
-        """A wide noise-free camera in front of the table that shows the robot and the blocks."""
+        """A noise-free camera in front of the table framed on the table, the blocks and the arm
+        (``OVERVIEW_EYE``, ``OVERVIEW_TARGET``, ``OVERVIEW_HFOV``)."""
         if self._overview is None or self._overview.model.width != width or self._overview.model.height != height:
+            model = CameraModel.from_fov(width, height, OVERVIEW_HFOV, look_at(OVERVIEW_EYE, OVERVIEW_TARGET))
             self._overview = SimCamera(
-                self.client,
-                self.camera.spec,
-                self.rng,
-                model=overview_model(width, height),
-                clock=lambda: self.sim_time,
+                self.client, self.camera.spec, self.rng, model=model, clock=lambda: self.sim_time
             )
         return self._overview
 
