@@ -65,8 +65,8 @@ class PipelineConfig:
     back_off_rise: float = 0.08
     max_tasks: int = 4
     friction_anchors: bool = True
-    video_fps: float = 10.0
-    video_size: tuple[int, int] = (384, 288)
+    video_fps: float = 30.0
+    video_size: tuple[int, int] = (1280, 720)
     executor: ExecutorConfig = field(default_factory=ExecutorConfig)
     motion: MotionConfig = field(default_factory=MotionConfig)
 
@@ -189,7 +189,15 @@ class _Run:
                     raise MegapickError("--video needs an output folder (--out)")
                 from megapick.sim.video import VideoRecorder
 
-                self.video = VideoRecorder(out_dir / "run.mp4", config.video_fps, *config.video_size)
+                width, height = config.video_size
+                self.video = VideoRecorder(
+                    self.cell,
+                    out_dir / "run.mp4",
+                    fps=config.video_fps,
+                    width=width,
+                    height=height,
+                    title=f"{scenario.name} | {self.spec.name} | {perception}",
+                )
             self.sensing = Perception(perception, self.cell)
             # with the detector, a block placed behind one placed before it (as the camera sees them) is
             # read as part of it and cannot be retried: the order puts such blocks first
