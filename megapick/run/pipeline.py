@@ -26,9 +26,10 @@ from megapick.errors import MegapickError
 from megapick.model.catalog import CATALOG
 from megapick.model.detected_block import DetectedBlock
 from megapick.model.scenario import Scenario
+from megapick.run.detection_boxes import detection_boxes
 from megapick.run.executor import Executor, ExecutorConfig, StepResult
 from megapick.run.kpis import BlockRecord, RunRecord
-from megapick.run.perception_step import Perception
+from megapick.run.perception_step import Perception, SensingResult
 from megapick.run.traces import RunTraces, TraceRecorder
 from megapick.task.grasps import yaw_symmetry
 from megapick.task.motion import MotionConfig, MotionPlan, MotionPlanner, MotionStatus
@@ -228,6 +229,9 @@ class _Run:
 
     # --- reporting ----------------------------------------------------------------------------
     def _emit(self, block: str, cls: str, phase: str, message: str = "", record: BlockRecord | None = None) -> None:
+        if self.video is not None:
+            rec = self.records.get(block)
+            self.video.caption(block, cls, phase, rec.detected_class if rec is not None else None)
         if self.progress is not None:
             self.progress(
                 ProgressEvent(
@@ -251,6 +255,7 @@ class _Run:
         n_tasks = 0
         while n_tasks < self.config.max_tasks * max(1, len(self.records)):
             sensed = self.sensing.detect()
+            reported = list(sensed.blocks)  # what perception saw, for the video's inset
             if self.perception_mode == "detector":
                 arm = self.motion.under_the_arm(self.cell.arm_state()[0], sensed.blocks)
                 if arm:
@@ -267,6 +272,8 @@ class _Run:
                     self._fail(b.source_id, reason)
             q_now = self.cell.arm_state()[0]
             task = self.tasks.next_task(sensed.blocks, q_now, self.done)
+            if self.video is not None:
+                self._show_camera(sensed, reported, task.block if task is not None else None)
             if task is None:
                 break
             n_tasks += 1
@@ -322,6 +329,15 @@ class _Run:
             self.extras.setdefault("retry_reasons", {}).setdefault(bid, []).append(attempt.reason)
             self._emit(bid, rec.cls, "retry", attempt.reason)
             log.info("block %s: retry %d after: %s", bid, rec.retries, attempt.reason)
+
+    def _show_camera(self, sensed: SensingResult, reported: list[DetectedBlock], handled: DetectedBlock | None) -> None:
+        """Hand the perception step's frame and its blocks (the next one to handle flagged) to the video."""
+        frame = sensed.frame
+        if frame is None:
+            return
+        scores = self.perception_mode == "detector"
+        boxes = detection_boxes(reported, frame.camera, scores=scores, handled=handled)
+        self.video.show_camera(frame.rgb, boxes, frame.time, self.perception_mode)
 
     def _obstacles(self, detected: list[DetectedBlock], block: DetectedBlock) -> list[DetectedBlock]:
         """The blocks the motion for ``block`` must avoid. With the detector, the blocks put down so far
