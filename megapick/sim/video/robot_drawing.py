@@ -4,7 +4,7 @@ pybullet's renderers are too slow for 30 frames per simulated second of a moving
 TinyRenderer walks the bounding box of every triangle (a tube's long slivers have large ones) and
 spent 15 ms on the arm at half of 1280 x 720; EGL (software OpenGL) costs at least 11 ms a call
 whatever the size. The robot's visual shapes are boxes and cylinders, so this module draws them
-itself, at full resolution, in a few milliseconds:
+itself, at full resolution, in about 2 ms a frame (measured on the frames of assignment 1):
 
 - every visual shape becomes convex facets in its link's frame, once (:func:`robot_facets`): a
   box its six faces, a cylinder ``CYLINDER_SIDES`` side quads per ring (rings no longer than
@@ -12,9 +12,10 @@ itself, at full resolution, in a few milliseconds:
 - per frame (:meth:`RobotPainter.paint`) the facets are posed with the links' world poses
   (the simulator's, from its forward kinematics), the ones facing the camera are shaded with
   pybullet's lighting model (ambient + diffuse + specular, light from ``LIGHT_DIRECTION``) and
-  filled far to near with anti-aliased edges (a painter's algorithm), and each facet's mean
-  depth goes into a depth image: where the scene is nearer than the robot (a block in front of a
-  finger, the table under a fingertip) the scene's pixels are put back.
+  filled far to near with anti-aliased edges (a painter's algorithm); for the links the scene
+  may hide, each facet's depth (at its centre) also goes into a depth image, and where the scene
+  is nearer than the robot (a block in front of a finger, the table's edge in front of the wrist)
+  the scene's pixels are put back.
 """
 
 from __future__ import annotations
@@ -29,8 +30,8 @@ from megapick.errors import MegapickError
 from megapick.sim.camera import LIGHT_DIRECTION
 from perception.camera import CameraModel
 
-CYLINDER_SIDES = 16
-RING_LENGTH = 0.06  # m: a cylinder longer than this is drawn as several rings
+CYLINDER_SIDES = 12
+RING_LENGTH = 0.1  # m: a cylinder longer than this is drawn as several rings
 #: pybullet's default lighting coefficients (``getCameraImage``): ambient, diffuse, specular, and the shininess
 AMBIENT, DIFFUSE, SPECULAR, SHININESS = 0.6, 0.35, 0.05, 16.0
 HEADLIGHT = 0.12  # diffuse light from the camera, so that the side of a vertical tube is not flat
@@ -38,6 +39,7 @@ OCCLUSION_MARGIN = 0.003  # m: the scene hides the robot only where it is this m
 _SHIFT = 4  # fractional bits of the pixel coordinates handed to OpenCV
 _NEAR = 0.05  # m: facets with a vertex nearer than this to the camera plane are not drawn
 _NEIGHBOURS = np.ones((3, 3), dtype=np.uint8)
+_RIM = 2  # px: the anti-aliased edge around a facet
 
 
 @dataclass(frozen=True)
@@ -49,8 +51,8 @@ class RobotFacets:
         vertices: (V, 3) vertices in their link's frame (m).
         vertex_link: (V,) position in ``links`` of each vertex's link (non-decreasing: the vertices are
             grouped by link).
-        polygons: (F, K) vertex indices of each facet, counter-clockwise seen from outside; a facet
-            with fewer than K corners repeats its last one.
+        polygons: (F, K) vertex indices of each facet, in order around it; a facet with fewer than
+            K corners repeats its last one.
         normals: (F, 3) outward unit normals in the link frames.
         centres: (F, 3) centroids of the facets in the link frames (m).
         facet_link: (F,) position in ``links`` of each facet's link.
@@ -68,7 +70,7 @@ class RobotFacets:
 
 
 def _box(size: np.ndarray) -> tuple[np.ndarray, list[list[int]], np.ndarray]:
-    """Vertices (8, 3), faces (6 x 4 indices, counter-clockwise from outside) and normals (6, 3) of a box."""
+    """Vertices (8, 3), faces (6 x 4 indices, in order around each face) and normals (6, 3) of a box."""
     h = np.asarray(size, dtype=float) / 2.0
     v = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float) * h
     faces = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]]
@@ -102,8 +104,8 @@ def _cylinder(length: float, radius: float) -> tuple[np.ndarray, list[list[int]]
 def robot_facets(client: int, body: int) -> RobotFacets:
     """The facets of a body's visual shapes (pybullet's ``getVisualShapeData``).
 
-    The local visual frames pybullet reports are relative to each link's inertial frame; the
-    facets are placed in that frame (:meth:`RobotPainter.link_poses` poses it).
+    The local visual frames pybullet reports are relative to each link's URDF frame (not its
+    inertial frame); the facets are placed in that frame (:meth:`RobotPainter.link_poses` poses it).
 
     Raises:
         MegapickError: a visual shape other than a box or a cylinder (which link, which type).
@@ -179,13 +181,15 @@ class RobotPainter:
         self._link_starts = np.searchsorted(facets.vertex_link, np.arange(len(facets.links)))
 
     def link_poses(self, client: int, body: int) -> np.ndarray:
-        """World poses (L, 4, 4) of the inertial frames of ``facets.links``, from pybullet's forward kinematics."""
+        """World poses (L, 4, 4) of the URDF frames of ``facets.links``, from pybullet's forward kinematics."""
         T = np.tile(np.eye(4), (len(self.facets.links), 1, 1))
         for i, link in enumerate(self.facets.links):
-            if link < 0:
-                pos, orn = p.getBasePositionAndOrientation(body, physicsClientId=client)
+            if link < 0:  # pybullet gives the base's inertial frame: undo the inertial offset
+                com, com_orn = p.getBasePositionAndOrientation(body, physicsClientId=client)
+                local, local_orn = p.getDynamicsInfo(body, -1, physicsClientId=client)[3:5]
+                pos, orn = p.multiplyTransforms(com, com_orn, *p.invertTransform(local, local_orn))
             else:
-                pos, orn = p.getLinkState(body, link, computeForwardKinematics=True, physicsClientId=client)[:2]
+                pos, orn = p.getLinkState(body, link, computeForwardKinematics=True, physicsClientId=client)[4:6]
             T[i, :3, :3] = np.asarray(p.getMatrixFromQuaternion(orn), dtype=float).reshape(3, 3)
             T[i, :3, 3] = pos
         return T
@@ -239,10 +243,13 @@ class RobotPainter:
         depth = (centres[show] - tc) @ Rc[:, 2]
         order = np.argsort(-depth, kind="stable")
         pts = np.round((uv - [u0, v0]) * (1 << _SHIFT)).astype(np.int32)
-        hideable = self._hideable(uv, z, scene_depth)
+        hideable, box = self._hideable(uv, z, scene_depth)
         region = image[v0:v1, u0:u1]
-        scene = region.copy() if hideable.any() else region
-        robot_depth = np.full((v1 - v0, u1 - u0), np.inf, dtype=np.float32)
+        if box is not None:  # the depth image only covers the links the scene may hide
+            hu0, hv0, hu1, hv1 = box
+            scene = image[hv0:hv1, hu0:hu1].copy()
+            robot_depth = np.full((hv1 - hv0, hu1 - hu0), np.inf, dtype=np.float32)
+            offset = np.array([u0 - hu0, v0 - hv0], dtype=np.int32) * (1 << _SHIFT)
         shown = show[order]
         for poly, colour, d, test in zip(
             pts[f.polygons[shown]],
@@ -253,19 +260,26 @@ class RobotPainter:
         ):
             cv2.fillConvexPoly(region, poly, colour, cv2.LINE_AA, _SHIFT)
             if test:
-                cv2.fillConvexPoly(robot_depth, poly, d, cv2.LINE_8, _SHIFT)
-        if hideable.any():
+                cv2.fillConvexPoly(robot_depth, poly + offset, d, cv2.LINE_8, _SHIFT)
+        if box is not None:
             covered = np.isfinite(robot_depth)
-            hidden = covered & (robot_depth > scene_depth[v0:v1, u0:u1] + OCCLUSION_MARGIN)
+            hidden = covered & (robot_depth > scene_depth[hv0:hv1, hu0:hu1] + OCCLUSION_MARGIN)
             # the anti-aliased rim just outside a hidden facet goes too
             rim = cv2.dilate(hidden.view(np.uint8), _NEIGHBOURS).view(bool) & ~covered
             hidden |= rim
-            region[hidden] = scene[hidden]
+            image[hv0:hv1, hu0:hu1][hidden] = scene[hidden]
         return (u0, v0, u1, v1)
 
-    def _hideable(self, uv: np.ndarray, z: np.ndarray, scene_depth: np.ndarray) -> np.ndarray:
-        """(L,) bool: links that the scene may hide somewhere (a scene pixel in the link's box is nearer
-        than the link's farthest vertex); only their facets need the depth image."""
+    def _hideable(
+        self, uv: np.ndarray, z: np.ndarray, scene_depth: np.ndarray
+    ) -> tuple[np.ndarray, tuple[int, int, int, int] | None]:
+        """The links the scene may hide somewhere (a scene pixel in the link's box is nearer than the
+        link's farthest vertex): only their facets need the depth image.
+
+        Returns:
+            ``(hideable, box)``: (L,) bool, and the region (u0, v0, u1, v1) covering those links' boxes
+            with a rim of ``_RIM`` px (None when no link is hideable).
+        """
         H, W = scene_depth.shape
         starts = self._link_starts
         lo = np.floor(np.fmin.reduceat(uv, starts, axis=0)).astype(int)
@@ -277,4 +291,8 @@ class RobotPainter:
             u1, v1 = min(hi[slot, 0], W), min(hi[slot, 1], H)
             if u1 > u0 and v1 > v0:
                 out[slot] = scene_depth[v0:v1, u0:u1].min() < far[slot]
-        return out
+        if not out.any():
+            return out, None
+        u0, v0 = np.maximum(lo[out].min(axis=0) - _RIM, 0)
+        u1, v1 = np.minimum(hi[out].max(axis=0) + _RIM, [W, H])
+        return out, (int(u0), int(v0), int(u1), int(v1))

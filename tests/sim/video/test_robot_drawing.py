@@ -12,6 +12,7 @@ from megapick.model.scenario import CameraSpec
 from megapick.sim.block_bodies import spawn_block
 from megapick.sim.cell import Cell
 from megapick.sim.video.robot_drawing import RobotPainter, robot_facets
+from perception.camera import CameraModel
 
 REACHING = np.array([-0.1, -1.2, -1.9, -1.63, -1.57, 3.0])  # the tool low over the table
 
@@ -52,6 +53,42 @@ def test_the_scene_hides_the_robot_where_it_is_nearer(cell: Cell) -> None:
     assert region[0] < 320 < region[2]  # the robot spans both halves
     assert hidden[:, :318].max() < 8  # the left half keeps the scene (black), rims included
     assert np.array_equal(hidden[:, 322:], free[:, 322:])
+
+
+INERTIA = '<mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/>'
+TWO_LINKS = f"""<robot name="two">
+  <link name="base">
+    <inertial><origin xyz="0.1 0 0"/>{INERTIA}</inertial>
+    <visual><origin xyz="0 0.2 0"/><geometry><box size="0.1 0.1 0.1"/></geometry></visual>
+  </link>
+  <link name="arm">
+    <inertial><origin xyz="0 0 0.3"/>{INERTIA}</inertial>
+    <visual><origin xyz="0 0 0.1"/><geometry><cylinder radius="0.02" length="0.2"/></geometry></visual>
+  </link>
+  <joint name="j" type="revolute"><parent link="base"/><child link="arm"/><origin xyz="0 0 1"/>
+    <axis xyz="1 0 0"/><limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
+</robot>"""
+
+
+def test_the_facets_sit_where_the_urdf_puts_the_visuals(tmp_path) -> None:
+    """Visual origins are relative to the links' URDF frames, not to their inertial frames (offset here)."""
+    urdf = tmp_path / "two.urdf"
+    urdf.write_text(TWO_LINKS)
+    client = p.connect(p.DIRECT)
+    try:
+        body = p.loadURDF(str(urdf), useFixedBase=True, physicsClientId=client)
+        p.resetJointState(body, 0, np.pi / 2, physicsClientId=client)  # the arm turned to point along -y
+        facets = robot_facets(client, body)
+        painter = RobotPainter(facets, CameraModel.from_fov(64, 48, 1.0, np.eye(4)))
+        poses = painter.link_poses(client, body)
+        centres = {}
+        for slot, link in enumerate(facets.links):
+            local = facets.vertices[facets.vertex_link == slot]
+            centres[link] = (local @ poses[slot, :3, :3].T + poses[slot, :3, 3]).mean(axis=0)
+    finally:
+        p.disconnect(physicsClientId=client)
+    np.testing.assert_allclose(centres[-1], [0.0, 0.2, 0.0], atol=1e-6)
+    np.testing.assert_allclose(centres[0], [0.0, -0.1, 1.0], atol=1e-6)
 
 
 def test_only_boxes_and_cylinders_are_drawn(cell: Cell) -> None:
