@@ -8,12 +8,10 @@ another colour (:func:`camera_inset`, :func:`paste_inset`).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 import cv2
 import numpy as np
 
-from megapick.sim.video.messages import CameraView, Caption, InsetBox
+from megapick.sim.video.messages import CameraView, Caption
 
 FONT = cv2.FONT_HERSHEY_DUPLEX
 MARGIN = 16  # px between the panels and the frame's edges
@@ -24,6 +22,7 @@ PANEL = (28, 32, 40)  # RGB of the text panels
 PANEL_ALPHA = 0.62  # of the label backgrounds on the inset
 BOX = (80, 220, 255)  # RGB of a block's box on the inset
 HANDLED = (255, 200, 40)  # RGB of the box of the block being handled
+LABEL_TRIES = 4  # places tried for a label above its box, and as many below
 
 
 def inset_width(frame_width: int) -> int:
@@ -104,26 +103,31 @@ def _time_text(sim_time: float) -> str:
 def camera_inset(view: CameraView) -> np.ndarray:
     """The inset image of a camera view: the frame, its boxes and labels, a title bar and a border.
 
+    Labels go above their box, or below it, or further out, wherever they do not cover another
+    label (the block being handled gets its place first and is drawn last, on top).
+
     Returns:
         (h, w, 3) uint8 RGB, ``w`` the width of ``view.rgb``.
     """
     img = np.ascontiguousarray(view.rgb[..., :3], dtype=np.uint8).copy()
-    w = img.shape[1]
+    h, w = img.shape[:2]
     scale = max(0.35, w / 900.0)
-    for box in _drawing_order(view.boxes):
-        colour = HANDLED if box.handled else BOX
-        u0, v0, u1, v1 = (int(round(c)) for c in box.box)
-        cv2.rectangle(img, (u0, v0), (u1, v1), colour, 2 if box.handled else 1, cv2.LINE_8)
-        (tw, th), base = cv2.getTextSize(box.label, FONT, scale, 1)
-        top = v0 - th - base - 2 if v0 - th - base - 2 >= 0 else v1 + 1
-        _panel(img, u0, top, u0 + tw + 4, top + th + base + 2)
-        cv2.putText(img, box.label, (u0 + 2, top + th + 1), FONT, scale, colour, 1, cv2.LINE_AA)
+    boxes = sorted(view.boxes, key=lambda box: not box.handled)
+    extents = [cv2.getTextSize(box.label, FONT, scale, 1) for box in boxes]
+    sizes = [(tw + 4, th + base + 2) for (tw, th), base in extents]
+    corners = [_pixels(box.box) for box in boxes]
+    spots = place_labels(corners, sizes, w, h)
+    for box, (u0, v0, u1, v1) in list(zip(boxes, corners, strict=True))[::-1]:  # the handled block's last, on top
+        cv2.rectangle(img, (u0, v0), (u1, v1), HANDLED if box.handled else BOX, 2 if box.handled else 1, cv2.LINE_8)
+    for box, (l0, t0, l1, t1), ((_, th), _) in list(zip(boxes, spots, extents, strict=True))[::-1]:
+        _panel(img, l0, t0, l1, t1)
+        cv2.putText(img, box.label, (l0 + 2, t0 + th + 1), FONT, scale, HANDLED if box.handled else BOX, 1, cv2.LINE_AA)
     bar_scale = max(0.4, w / 780.0)
     count = f"{len(view.boxes)} block" + ("" if len(view.boxes) == 1 else "s")
     title = f"RGB-D camera, t = {view.time:.2f} s, {view.label}: {count}"
     (_, th), base = cv2.getTextSize(title, FONT, bar_scale, 1)
     bar = th + base + 10
-    out = np.empty((img.shape[0] + bar, w, 3), dtype=np.uint8)
+    out = np.empty((h + bar, w, 3), dtype=np.uint8)
     out[:bar] = PANEL
     out[bar:] = img
     cv2.putText(out, title, (6, bar - base - 4), FONT, bar_scale, TEXT, 1, cv2.LINE_AA)
@@ -131,9 +135,40 @@ def camera_inset(view: CameraView) -> np.ndarray:
     return out
 
 
-def _drawing_order(boxes: Sequence[InsetBox]) -> list[InsetBox]:
-    """The handled block's box last, on top of the others."""
-    return sorted(boxes, key=lambda box: box.handled)
+def place_labels(
+    boxes: list[tuple[int, int, int, int]], sizes: list[tuple[int, int]], width: int, height: int
+) -> list[tuple[int, int, int, int]]:
+    """Where each box's label goes: right above the box if it is free, else the free place nearest to
+    it among ``LABEL_TRIES`` above and as many below (earlier boxes choose first).
+
+    Args:
+        boxes: ``(u0, v0, u1, v1)`` per box (px).
+        sizes: ``(width, height)`` of each label (px).
+        width: image width (px).
+        height: image height (px).
+
+    Returns:
+        ``(u0, v0, u1, v1)`` of each label, inside the image where it fits; over another label only
+        when no place was free.
+    """
+    spots: list[tuple[int, int, int, int]] = []
+    for (u0, v0, _, v1), (lw, lh) in zip(boxes, sizes, strict=True):
+        tops = [v0 - lh * (k + 1) for k in range(LABEL_TRIES)] + [v1 + 1 + lh * k for k in range(LABEL_TRIES)]
+        tops = sorted((top for top in tops if 0 <= top <= height - lh), key=lambda top: abs(top - (v0 - lh)))
+        left = min(max(u0, 0), max(width - lw, 0))
+        rects = [(left, top, left + lw, top + lh) for top in tops] or [(left, 0, left + lw, lh)]
+        free = [r for r in rects if not any(_overlap(r, other) for other in spots)]
+        spots.append(free[0] if free else rects[0])
+    return spots
+
+
+def _pixels(box: tuple[float, float, float, float]) -> tuple[int, int, int, int]:
+    u0, v0, u1, v1 = (int(round(c)) for c in box)
+    return u0, v0, u1, v1
+
+
+def _overlap(a: tuple[int, int, int, int], b: tuple[int, int, int, int]) -> bool:
+    return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
 
 
 def paste_inset(frame: np.ndarray, inset: np.ndarray) -> None:

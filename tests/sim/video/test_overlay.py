@@ -5,7 +5,16 @@ from __future__ import annotations
 import numpy as np
 
 from megapick.sim.video import CameraView, Caption, InsetBox
-from megapick.sim.video.overlay import BOX, HANDLED, MARGIN, PANEL, CaptionPanel, camera_inset, paste_inset
+from megapick.sim.video.overlay import (
+    BOX,
+    HANDLED,
+    MARGIN,
+    PANEL,
+    CaptionPanel,
+    camera_inset,
+    paste_inset,
+    place_labels,
+)
 
 
 def test_the_caption_panel_shows_the_phase_and_the_time() -> None:
@@ -51,3 +60,13 @@ def test_the_inset_goes_top_right() -> None:
     lit = np.argwhere(frame.any(axis=2))
     assert tuple(lit.min(axis=0)) == (MARGIN, 1280 - MARGIN - 80)
     assert tuple(lit.max(axis=0)) == (MARGIN + 49, 1280 - MARGIN - 1)
+
+
+def test_labels_of_neighbouring_boxes_do_not_cover_each_other() -> None:
+    boxes = [(40, 60, 70, 90), (44, 62, 74, 92), (48, 64, 78, 94)]
+    spots = place_labels(boxes, [(60, 12)] * 3, 400, 200)
+    assert spots[0] == (40, 48, 100, 60)  # right above its box
+    for i, a in enumerate(spots):
+        assert a[1] >= 0 and a[3] <= 200
+        for b in spots[i + 1 :]:
+            assert not (a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3])
