@@ -119,13 +119,6 @@ class CameraView:
     label: str
 
 
-class VideoStatus(Enum):
-    """Outcome of the renderer."""
-
-    WRITTEN = "written"
-    FAILED = "failed"
-
-
 @dataclass(frozen=True)
 class VideoSummary:
     """What the renderer did.
@@ -143,3 +136,10 @@ class VideoSummary:
     render_s: float = 0.0
     encode_s: float = 0.0
     reason: str = ""
+
+
+class VideoStatus(Enum):
+    """Outcome of the renderer: the file was written, or it failed (the summary says why)."""
+
+    WRITTEN = "written"
+    FAILED = "failed"

@@ -156,16 +156,15 @@ class VideoScene:
         try:
             model = self.camera.crop(*region)
             ((_, _, _, _, view, projection),) = render_tiles(model, p.ER_TINY_RENDERER)
+            settings = {"shadow": 0, "lightDirection": list(LIGHT_DIRECTION), "flags": p.ER_NO_SEGMENTATION_MASK}
             _, _, rgba, buffer, _ = p.getCameraImage(
                 model.width,
                 model.height,
-                viewMatrix=view,
-                projectionMatrix=projection,
+                view,
+                projection,
                 renderer=p.ER_TINY_RENDERER,
-                shadow=0,
-                lightDirection=list(LIGHT_DIRECTION),
-                flags=p.ER_NO_SEGMENTATION_MASK,
                 physicsClientId=self.client,
+                **settings,
             )
         finally:
             self._unpark(parked)
