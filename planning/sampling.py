@@ -9,11 +9,11 @@
    ``setStateValidityCheckingResolution(resolution / maximum_extent)``);
 3. ``solve(time_limit)``: RRTConnect (and the other non-optimising planners) return at the first solution;
    asymptotically optimal planners (RRT*, BIT*, AORRTC, ...) use the whole budget and return the best path;
-4. simplification, bounded by ``simplify_time``: ``"shortcut"`` (this module's numpy shortcutting: greedy
-   vertex reduction then random shortcuts, every accepted segment checked at ``recheck_resolution``, so the
-   shortcuts need no repair) or
-   ``"ompl"`` (``SimpleSetup.simplifySolution``); ``"auto"`` is the shortcutter, measured faster with paths
-   no longer than OMPL's (``docs/planning-benchmarks.md``);
+4. simplification on a step budget, ``simplify_steps``: ``"shortcut"`` (this module's numpy shortcutting: greedy
+   vertex reduction then at most ``simplify_steps`` random shortcut attempts, every accepted segment checked at
+   ``recheck_resolution``, so the shortcuts need no repair) or ``"ompl"`` (OMPL's ``PathSimplifier``: vertex
+   reduction, ``simplify_steps`` partial shortcuts, a fixed number of B-spline smoothing passes); ``"auto"`` is the
+   shortcutter, measured faster with paths no longer than OMPL's (``docs/planning-benchmarks.md``);
 5. a dense re-check of the path at steps of ``recheck_resolution`` rad (L-inf: no joint moves more than that
    between checked states). A segment that fails (it was checked only at the coarser planning resolution) is
    re-planned (RRTConnect, 0.25 s, at half the re-check resolution, two passes); if the path still fails, the
@@ -24,12 +24,19 @@ Timing: ``PlanResult.total_s`` is the whole ``plan()`` call (perf_counter), with
 solves), ``simplify_s`` (simplification) and ``check_s`` (start/goal checks, the direct line, the dense re-check and
 the repair); the rest of the total is OMPL's set-up and release.
 
+Budgets and caps: what a call returns depends on its input and its seed, not on how busy the machine is. The
+search of a planner that stops at its first solution (RRTConnect and the other non-optimising planners) and the
+simplification stop on their own (a solution found, a step budget spent); ``time_limit``, ``simplify_time`` and
+the 0.25 s of a segment's repair are wall-clock safety caps, and a cap that fires is named in
+``PlanResult.capped`` (the answer then depends on the machine's speed). Asymptotically optimal planners are the
+exception: ``time_limit`` is their budget, they use all of it, and their answer depends on wall time by design.
+
 Seeding: OMPL draws the seed of every random generator it creates from one process-wide seed generator.
 ``ompl.util.RNG.setSeed`` re-seeds that generator even after generators were created (OMPL then logs an error,
 silenced here), and every OMPL object of a query is created inside ``plan()``; so a seed (``config.seed`` or the
 ``seed`` argument of ``plan``) re-seeds OMPL at the start of each call (with ``seed + 1``: OMPL rejects 0) and seeds
 the shortcutter's numpy generator, and the same query gives the same path whatever was planned before it (as long
-as no time budget cuts the search or the shortcutting short). Without a seed OMPL's stream simply continues.
+as no safety cap fires: ``PlanResult.capped`` is empty). Without a seed OMPL's stream simply continues.
 """
 
 from __future__ import annotations
@@ -53,6 +60,9 @@ log = logging.getLogger(__name__)
 __all__ = ["PlanResult", "PlanStatus", "PlannerConfig", "SamplingPlanner", "path_length", "shortcut_path"]
 
 SIMPLIFIERS = ("auto", "shortcut", "ompl", "none")
+SIMPLIFY_STEPS = 200  # default shortcut attempts per path (PlannerConfig.simplify_steps)
+SMOOTHING_PASSES = 3  # B-spline smoothing passes of the "ompl" simplifier
+REPAIR_CAP_S = 0.25  # wall-clock cap of the RRTConnect re-plan of one segment that fails the dense re-check (s)
 
 
 @dataclass(frozen=True)
@@ -61,14 +71,20 @@ class PlannerConfig:
 
     The defaults are the tuned settings of ``megapick bench mbm`` (``docs/planning-benchmarks.md``): a coarse
     planning resolution (the dense re-check at ``recheck_resolution`` and its repair catch what it misses), a
-    short planner range (it solves narrow passages such as the MotionBenchMaker cage) and 0.3 s of shortcutting.
+    short planner range (it solves narrow passages such as the MotionBenchMaker cage) and a simplification budget
+    of ``simplify_steps`` shortcut attempts (200: paths as short as 0.3 s of shortcutting gave, in about the same
+    time), capped at 3 s of wall time.
 
     Attributes:
         planner: registry name (see ``planning.registry.PLANNERS``).
-        time_limit: planning budget (s); asymptotically optimal planners use all of it.
+        time_limit: planning budget (s): a safety cap for planners that stop at their first solution (reported in
+            ``PlanResult.capped`` when it fires), the whole budget of asymptotically optimal planners.
         resolution: motion-validity step during planning (rad, L2 between checked states).
         simplify: simplify the path found.
-        simplify_time: simplification budget (s).
+        simplify_time: wall-clock safety cap of the simplification (s); reported in ``PlanResult.capped`` when it
+            fires before ``simplify_steps`` are spent.
+        simplify_steps: simplification budget: random shortcut attempts (``"shortcut"``) or OMPL partial shortcut
+            steps (``"ompl"``); the shortcutter also stops after 20 rejected attempts in a row.
         range: planner step length (rad); None keeps OMPL's default (20 % of the space's extent).
         sigma_min_margin: reject configurations whose Jacobian's smallest singular value is below this.
         seed: seed of each ``plan()`` call (>= 0): OMPL is re-seeded with it at the start of the call and the
@@ -84,7 +100,8 @@ class PlannerConfig:
     time_limit: float = 5.0
     resolution: float = 0.1
     simplify: bool = True
-    simplify_time: float = 0.3
+    simplify_time: float = 3.0
+    simplify_steps: int = SIMPLIFY_STEPS
     range: float | None = 0.5
     sigma_min_margin: float | None = None
     seed: int | None = None
@@ -101,6 +118,8 @@ class PlannerConfig:
             raise PlanningError(f"recheck_resolution must be in (0, 0.01] rad, got {self.recheck_resolution}")
         if self.simplify_time < 0:
             raise PlanningError(f"simplify_time must be >= 0 s, got {self.simplify_time}")
+        if not (isinstance(self.simplify_steps, (int, np.integer)) and self.simplify_steps >= 0):
+            raise PlanningError(f"simplify_steps must be an integer >= 0, got {self.simplify_steps!r}")
         if self.range is not None and not self.range > 0:
             raise PlanningError(f"range must be positive (rad) or None, got {self.range}")
         if self.sigma_min_margin is not None and self.sigma_min_margin < 0:
@@ -140,6 +159,10 @@ class PlanResult:
         reason: human-readable explanation (empty when solved cleanly).
         repaired: segments re-planned after failing the dense re-check.
         extras: further facts of the query (``attempts`` when it was planned again).
+        capped: the wall-clock safety caps that fired, in order: ``"search"`` (``time_limit`` cut a planner that
+            stops at its first solution short), ``"simplify"`` (``simplify_time`` fired before the step budget
+            was spent), ``"repair"`` (a segment's re-plan ran out of its 0.25 s); empty: the answer depends on the
+            input and the seed alone.
     """
 
     status: PlanStatus
@@ -155,6 +178,7 @@ class PlanResult:
     reason: str = ""
     repaired: int = 0
     extras: dict = field(default_factory=dict)
+    capped: tuple[str, ...] = ()
 
     @property
     def ok(self) -> bool:
@@ -253,6 +277,7 @@ def shortcut_path(
     max_time: float = 1.0,
     max_failures: int = 20,
     point_ok: Callable[[np.ndarray], bool] | None = None,
+    max_steps: int | None = None,
 ) -> np.ndarray:
     """Shorten a valid path: greedy vertex reduction, then random shortcuts between points on the path.
 
@@ -260,14 +285,29 @@ def shortcut_path(
         path: (k, n) collision-free path (its segments valid).
         segment_ok: validity of a straight segment (see ``segment_checker``).
         rng: random generator for the shortcut points.
-        max_time: budget (s).
+        max_time: wall-clock cap (s).
         max_failures: stop after this many consecutive rejected shortcuts.
         point_ok: validity of a single state; new vertices inside segments must pass it.
+        max_steps: budget of random shortcut attempts; None: no budget but ``max_time`` and ``max_failures``.
 
     Returns:
         (m, n) path with the same end points, no longer than the input.
     """
+    return _shortcut(path, segment_ok, rng, max_time, max_failures, point_ok, max_steps)[0]
+
+
+def _shortcut(
+    path: np.ndarray,
+    segment_ok: Callable[[np.ndarray, np.ndarray], bool],
+    rng: np.random.Generator,
+    max_time: float,
+    max_failures: int,
+    point_ok: Callable[[np.ndarray], bool] | None,
+    max_steps: int | None,
+) -> tuple[np.ndarray, bool]:
+    """``shortcut_path``, also telling whether the wall-clock cap ``max_time`` (s) cut it short."""
     t_end = time.perf_counter() + max_time
+    capped = False
     path = np.asarray(path, dtype=float)
     # greedy: from each kept vertex jump to the farthest vertex it sees directly
     out = [path[0]]
@@ -277,6 +317,7 @@ def shortcut_path(
         j = k - 1
         while j > i + 1:
             if time.perf_counter() > t_end:
+                capped = True
                 j = i + 1
                 break
             if segment_ok(path[i], path[j]):
@@ -287,7 +328,12 @@ def shortcut_path(
     p = np.array(out)
     # random shortcuts between points inside segments (partial shortcuts)
     fails = 0
-    while fails < max_failures and p.shape[0] >= 3 and time.perf_counter() < t_end:
+    steps = 0
+    while fails < max_failures and p.shape[0] >= 3 and (max_steps is None or steps < max_steps):
+        if time.perf_counter() >= t_end:
+            capped = True
+            break
+        steps += 1
         seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
         cum = np.concatenate([[0.0], np.cumsum(seg)])
         total = cum[-1]
@@ -313,7 +359,29 @@ def shortcut_path(
             fails = 0
         else:
             fails += 1
-    return p
+    return p, capped
+
+
+def _ompl_simplify(ss, steps: int, max_time: float) -> bool:
+    """Simplify the solution path of ``ss`` (an ``og.SimpleSetup``) in place with OMPL's ``PathSimplifier`` on a
+    fixed budget: vertex reduction, ``steps`` partial shortcut steps, ``SMOOTHING_PASSES`` B-spline passes, a last
+    vertex reduction. Each pass starts only within ``max_time`` (s) of the first; returns whether that cap fired."""
+    from ompl import geometric as og
+
+    t_end = time.perf_counter() + max_time
+    simplifier = og.PathSimplifier(ss.getSpaceInformation())
+    path = ss.getSolutionPath()
+    passes = (
+        lambda: simplifier.reduceVertices(path),
+        lambda: simplifier.partialShortcutPath(path, int(steps), 0),
+        lambda: simplifier.smoothBSpline(path, SMOOTHING_PASSES),
+        lambda: simplifier.reduceVertices(path),
+    )
+    for run_pass in passes:
+        if time.perf_counter() >= t_end:
+            return True
+        run_pass()
+    return False
 
 
 class SamplingPlanner:
@@ -381,8 +449,10 @@ class SamplingPlanner:
         time_limit: float,
         resolution: float,
         factory: Callable | None = None,
-    ) -> tuple[np.ndarray | None, float, str, object]:
-        """Run OMPL; returns (path or None, solve seconds, reason, simplifier closure state)."""
+    ) -> tuple[np.ndarray | None, float, str, object, bool]:
+        """Run OMPL; returns (path or None, solve seconds, reason, the OMPL objects to release, whether the
+        wall clock decided the answer: a planner that stops at its first solution ran out of ``time_limit`` or
+        was restarted)."""
         from ompl import base as ob
         from ompl import geometric as og
 
@@ -414,12 +484,14 @@ class SamplingPlanner:
         ss.setStartAndGoalStates(s, g, 1e-6)
         t0 = time.perf_counter()
         restart = self.config.restart if not self.spec.optimal else None
+        restarted = False
         while True:
             left = time_limit - (time.perf_counter() - t0)
             status = ss.solve(float(left if restart is None else min(restart, left)))
             if restart is None or ss.haveExactSolutionPath() or time.perf_counter() - t0 >= time_limit - 1e-3:
                 break
             ss.clear()  # drop the trees, keep start, goal and settings
+            restarted = True
         dt = time.perf_counter() - t0
         path = None
         reason = ""
@@ -430,7 +502,10 @@ class SamplingPlanner:
         else:
             reason = f"no exact solution within {time_limit:.3g} s (OMPL: {status})"
         holder = (ss, si, space, planner, s, g, status)
-        return path, dt, reason, holder
+        # the repair's factory is RRTConnect, which stops at its first solution whatever the configured planner
+        stops_at_first = factory is not None or not self.spec.optimal
+        capped = stops_at_first and (path is None or restarted)
+        return path, dt, reason, holder, capped
 
     @staticmethod
     def _release(holder: object) -> None:
@@ -482,6 +557,7 @@ class SamplingPlanner:
                 checks=res.checks + again.checks,
                 reason=f"attempt {k} (resolution {resolution} rad) after a failed re-check; {again.reason}",
                 extras={**again.extras, "attempts": k},
+                capped=res.capped + again.capped,
             )
         return replace(res, total_s=time.perf_counter() - t_call)
 
@@ -495,7 +571,9 @@ class SamplingPlanner:
         empty = np.zeros((0, n))
         checks0 = self.checker.checks
 
-        def failure(status: PlanStatus, reason: str, search_s: float, check_s: float) -> PlanResult:
+        def failure(
+            status: PlanStatus, reason: str, search_s: float, check_s: float, capped: tuple[str, ...] = ()
+        ) -> PlanResult:
             return PlanResult(
                 status=status,
                 path=empty,
@@ -508,6 +586,7 @@ class SamplingPlanner:
                 simplify_s=0.0,
                 check_s=check_s,
                 reason=reason,
+                capped=capped,
             )
 
         for q, which, st in ((q_start, "start", PlanStatus.START_INVALID), (q_goal, "goal", PlanStatus.GOAL_INVALID)):
@@ -533,25 +612,33 @@ class SamplingPlanner:
                 check_s=check_s,
             )
         holder = None
+        capped: tuple[str, ...] = ()
         try:
-            raw, search_s, reason, holder = self._ompl_solve(
+            raw, search_s, reason, holder, search_capped = self._ompl_solve(
                 q_start, q_goal, self._validity(False), cfg.time_limit, cfg.resolution
             )
+            if search_capped:
+                capped = ("search",)
             if raw is None:
-                return failure(PlanStatus.TIMEOUT, reason, search_s, check_s)
+                return failure(PlanStatus.TIMEOUT, reason, search_s, check_s, capped)
             t1 = time.perf_counter()
             path = raw
             method = "none"
-            if cfg.simplify and cfg.simplify_time > 0 and raw.shape[0] > 2:
+            if cfg.simplify and cfg.simplify_time > 0 and cfg.simplify_steps > 0 and raw.shape[0] > 2:
                 method = "shortcut" if cfg.simplifier == "auto" else cfg.simplifier
+                simplify_capped = False
                 if method == "shortcut":
-                    path = shortcut_path(raw, fine_ok, rng, cfg.simplify_time, point_ok=valid)
+                    path, simplify_capped = _shortcut(
+                        raw, fine_ok, rng, cfg.simplify_time, 20, valid, int(cfg.simplify_steps)
+                    )
                 elif method == "ompl":
                     ss = holder[0]
-                    ss.simplifySolution(float(cfg.simplify_time))
+                    simplify_capped = _ompl_simplify(ss, int(cfg.simplify_steps), float(cfg.simplify_time))
                     states = ss.getSolutionPath().getStates()
                     path = np.array([s[0:n] for s in states], dtype=float)
                     path[0], path[-1] = q_start, q_goal
+                if simplify_capped:
+                    capped = (*capped, "simplify")
             simplify_s = time.perf_counter() - t1
         except RuntimeError as exc:
             return failure(PlanStatus.ERROR, str(exc), 0.0, check_s)
@@ -568,6 +655,7 @@ class SamplingPlanner:
             search_s=search_s,
             simplify_s=simplify_s,
             check_s=check_s,
+            capped=capped,
         )
 
     def _finish(
@@ -582,14 +670,18 @@ class SamplingPlanner:
         search_s: float,
         simplify_s: float,
         check_s: float,
+        capped: tuple[str, ...] = (),
     ) -> PlanResult:
-        """Dense re-check (and repair) of ``path`` (k, n); ``check_s`` is the checking time spent before it (s)."""
+        """Dense re-check (and repair) of ``path`` (k, n); ``check_s`` is the checking time spent before it (s),
+        ``capped`` the safety caps that fired before it."""
         cfg = self.config
         t2 = time.perf_counter()
         check = self.checker.check_path(path, cfg.recheck_resolution)
         repaired = 0
         if not check.ok:
-            path, repaired, check = self._repair(path, fine_ok)
+            path, repaired, check, repair_capped = self._repair(path, fine_ok)
+            if repair_capped:
+                capped = (*capped, "repair")
         if cfg.sigma_min_margin is not None and check.ok:
             # the margin is enforced on every state the planner checked; here on the path's vertices
             bad = [q for q in path if self.robot.sigma_min(q) < cfg.sigma_min_margin]
@@ -618,18 +710,21 @@ class SamplingPlanner:
             check_s=check_s,
             reason=reason,
             repaired=repaired,
+            capped=capped,
         )
 
-    def _repair(self, path: np.ndarray, fine_ok, rounds: int = 2) -> tuple[np.ndarray, int, object]:
+    def _repair(self, path: np.ndarray, fine_ok, rounds: int = 2) -> tuple[np.ndarray, int, object, bool]:
         """Re-plan every segment that fails the fine check with RRTConnect, checking motions at half the
         re-check resolution (its states differ from the re-check's, so a grazing contact can slip through
-        at equal resolution); up to ``rounds`` passes."""
+        at equal resolution); up to ``rounds`` passes. Returns (path, segments re-planned, the last check,
+        whether a segment's re-plan ran out of its ``REPAIR_CAP_S`` cap)."""
         from planning.registry import PLANNERS
 
         cfg = self.config
         valid = self._validity()
         repaired = 0
         check = None
+        capped = False
         for _ in range(rounds):
             out = [path[0]]
             for i in range(path.shape[0] - 1):
@@ -639,16 +734,17 @@ class SamplingPlanner:
                     continue
                 holder = None
                 try:
-                    sub, _, _, holder = self._ompl_solve(
+                    sub, _, _, holder, sub_capped = self._ompl_solve(
                         a,
                         b,
                         valid,
-                        0.25,
+                        REPAIR_CAP_S,
                         cfg.recheck_resolution / 2,
                         PLANNERS["rrtconnect"].factory,
                     )
                 finally:
                     self._release(holder)
+                capped = capped or sub_capped
                 if sub is None:
                     out.append(b)
                     continue
@@ -658,4 +754,4 @@ class SamplingPlanner:
             check = self.checker.check_path(path, cfg.recheck_resolution)
             if check.ok:
                 break
-        return path, repaired, check
+        return path, repaired, check, capped

@@ -1,5 +1,5 @@
 """OMPL planning: a wall the straight line crosses, invalid goals, every registered planner, the tuned defaults,
-the timing of a call and its parts, per-query seeding."""
+the timing of a call and its parts, per-query seeding, step budgets and the wall-clock caps that report firing."""
 
 from __future__ import annotations
 
@@ -129,12 +129,13 @@ def test_restarts_still_return_a_checked_path(robot: RobotModel, wall_problem) -
 
 def test_defaults_are_the_benchmark_tuned_settings() -> None:
     cfg = PlannerConfig()
-    assert (cfg.resolution, cfg.range, cfg.simplify_time) == (0.1, 0.5, 0.3)
+    # the simplification stops on its step budget; its wall-clock cap is well above what the budget takes
+    assert (cfg.resolution, cfg.range, cfg.simplify_steps, cfg.simplify_time) == (0.1, 0.5, 200, 3.0)
     parser = argparse.ArgumentParser()
     mbm_bench.add_arguments(parser)
     bench = parser.parse_args([])
     assert cfg.time_limit == bench.time_limit and cfg.resolution == bench.resolution and cfg.range == bench.range
-    assert cfg.simplify_time == bench.simplify_time and cfg.simplifier == bench.simplifier
+    assert cfg.simplifier == bench.simplifier
     assert cfg.restart == bench.restart
 
 
@@ -186,3 +187,53 @@ def test_a_negative_seed_is_refused(robot: RobotModel, wall_problem) -> None:
         PlannerConfig(seed=-1)
     with pytest.raises(PlanningError, match="seed"):
         make_planner("rrtconnect", robot, ck).plan(Q_START, Q_GOAL, seed=-3)
+
+
+@pytest.mark.parametrize("simplifier", ["shortcut", "ompl"])
+def test_a_step_budget_gives_the_same_path_whatever_the_wall_clock_cap(
+    robot: RobotModel, wall_problem, simplifier: str
+) -> None:
+    _, ck = wall_problem
+    answers = [
+        make_planner("rrtconnect", robot, ck, seed=6, simplifier=simplifier, simplify_time=cap).plan(Q_START, Q_GOAL)
+        for cap in (3.0, 30.0)
+    ]
+    for res in answers:
+        assert res.ok and res.capped == (), (res.reason, res.capped)
+        assert res.raw_path.shape[0] > 2, "test set-up: the path must come from OMPL, not the direct line"
+        assert ck.check_path(res.path, 0.01).ok
+    np.testing.assert_array_equal(answers[0].path, answers[1].path)
+
+
+def test_no_steps_no_shortcuts(robot: RobotModel, wall_problem) -> None:
+    _, ck = wall_problem
+    lengths = [
+        make_planner("rrtconnect", robot, ck, seed=6, simplify_steps=steps, simplify_time=30.0).plan(Q_START, Q_GOAL)
+        for steps in (0, 200)
+    ]
+    assert all(res.ok for res in lengths)
+    unsimplified, simplified = lengths
+    assert unsimplified.reason.startswith("simplifier none") and simplified.reason.startswith("simplifier shortcut")
+    assert simplified.length < unsimplified.length
+
+
+def test_a_simplification_cut_short_by_its_cap_is_reported(robot: RobotModel, wall_problem) -> None:
+    _, ck = wall_problem
+    res = make_planner("rrtconnect", robot, ck, seed=6, simplify_time=1e-9).plan(Q_START, Q_GOAL)
+    assert res.ok, res.reason
+    assert res.capped == ("simplify",)
+    assert ck.check_path(res.path, 0.01).ok
+
+
+def test_a_search_cut_short_by_its_cap_is_reported(robot: RobotModel, wall_problem) -> None:
+    _, ck = wall_problem
+    res = make_planner("rrtconnect", robot, ck, seed=6, time_limit=1e-6).plan(Q_START, Q_GOAL)
+    assert res.status is PlanStatus.TIMEOUT
+    assert res.capped[0] == "search"
+
+
+def test_a_negative_step_budget_is_refused() -> None:
+    with pytest.raises(PlanningError, match="simplify_steps"):
+        PlannerConfig(simplify_steps=-1)
+    with pytest.raises(PlanningError, match="simplify_steps"):
+        PlannerConfig(simplify_steps=2.5)
