@@ -25,7 +25,9 @@ class MotionConfig:
         recheck_rate: rate at which timed trajectories are sampled for the re-check (Hz).
         target_keepout: blocks within this xy distance of the target are the stack below it, left out of the
             world for the place descent and the retreat (m).
-        simplify_time: OMPL simplification budget (s).
+        simplify_time: wall-clock safety cap of the simplification of an OMPL path (s); a cap that fires is logged
+            (the plan then depends on the machine's load).
+        simplify_steps: simplification budget of an OMPL path: random shortcut attempts.
         planner_range: step length of the sampling planners (rad); None: OMPL's own (20 % of the joint space's
             extent). The free moves are planned at ``check_resolution`` with this range, not at the library's
             benchmark-tuned defaults.
@@ -55,7 +57,8 @@ class MotionConfig:
     check_resolution: float = 0.01
     recheck_rate: float = 100.0
     target_keepout: float = 0.03
-    simplify_time: float = 0.3
+    simplify_time: float = 3.0
+    simplify_steps: int = 200
     planner_range: float | None = None
     seed_free_speed: float = 0.3
     seed_near_speed: float = 0.1

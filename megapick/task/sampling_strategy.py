@@ -6,6 +6,10 @@ tool lines, and the lift and the retreat run the descent's and the place's lines
 with TOPP-RA under the scenario's limits (acceleration scaled by ``holding_acceleration_scale`` while holding)
 and the timed trajectory is re-checked densely. With ``MotionConfig.blend`` the moves between two gripper steps
 are timed as one motion.
+
+Every OMPL query of a run is seeded from the run's seed and the query's number in the run (0, 1, 2, ... in the
+order the strategy plans them), so the same scenario, seed and planner plan the same paths in any process and
+under any load (the library's step budgets, not the wall clock, end the search and the simplification).
 """
 
 from __future__ import annotations
@@ -33,20 +37,18 @@ class SamplingStrategy(PickAndPlaceStrategy):
     """Plans a pick-and-place with an OMPL planner for the free moves (``TransferKind.SAMPLING``).
 
     Built from the motion planner's tools (``StrategyTools``); it uses the spec's ``library_name``, ``time_limit`` and
-    ``simplify``, and seeds OMPL with ``seed`` (process-wide: only the first strategy built in a process seeds it).
+    ``simplify``, and seeds query ``i`` of the strategy with ``query_seed(seed, i)``.
 
     Raises:
         MegapickError: the spec names no library planner.
     """
 
     checks_grasps = True
-    # OMPL's RNG is process-wide: seeded at the first query of a process, its stream continuing across the later
-    # ones (the library re-seeds every query given a seed; passing it once keeps the runs' plans as they were)
-    _ompl_seeded = False
 
     def __init__(self, tools: StrategyTools) -> None:
         super().__init__(tools)
         self.library_name = str(tools.spec.library_name)  # set for every sampling planner (TransferPlanner)
+        self.queries = 0  # OMPL queries planned so far: the number of the next one
 
     @property
     def alternatives(self) -> int:
@@ -137,13 +139,21 @@ class SamplingStrategy(PickAndPlaceStrategy):
             time_limit=self.spec.time_limit,
             simplify=self.spec.simplify,
             simplify_time=self.config.simplify_time,
+            simplify_steps=self.config.simplify_steps,
             resolution=self.config.check_resolution,
             range=self.config.planner_range,
-            seed=self.seed if not SamplingStrategy._ompl_seeded else None,
             sigma_min_margin=margin,
         )
-        SamplingStrategy._ompl_seeded = True
-        res = planner.plan(np.asarray(q_start, dtype=float), np.asarray(q_goal, dtype=float))
+        seed = query_seed(self.seed, self.queries)
+        self.queries += 1
+        res = planner.plan(np.asarray(q_start, dtype=float), np.asarray(q_goal, dtype=float), seed=seed)
+        if res.capped:
+            log.warning(
+                "%s: wall-clock cap(s) %s fired (seed %d): this plan depends on the machine's load",
+                stage.value,
+                ", ".join(res.capped),
+                seed,
+            )
         if not res.ok:
             return None, f"{stage.value}: {self.spec.name} found no path ({res.status.name}: {res.reason})"
         return np.asarray(res.path, dtype=float), ""
@@ -189,3 +199,14 @@ class SamplingStrategy(PickAndPlaceStrategy):
         ):
             return dataclasses.replace(of, stage=stage, trajectory=reversed_trajectory(of.trajectory), path=path), ""
         return self.timer.single(stage, path, checker)
+
+
+def query_seed(run_seed: int, index: int) -> int:
+    """The OMPL seed of query ``index`` (0, 1, ...) of a run seeded with ``run_seed``: both mixed by
+    ``numpy.random.SeedSequence``, so neighbouring runs and queries get unrelated streams.
+
+    Returns:
+        An integer in [0, 2**31).
+    """
+    state = np.random.SeedSequence([int(run_seed), int(index)]).generate_state(1, dtype=np.uint32)
+    return int(state[0] >> 1)
