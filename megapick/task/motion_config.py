@@ -26,7 +26,8 @@ class MotionConfig:
         target_keepout: blocks within this xy distance of the target are the stack below it, left out of the
             world for the place descent and the retreat (m).
         simplify_time: wall-clock safety cap of the simplification of an OMPL path (s); a cap that fires is logged
-            (the plan then depends on the machine's load).
+            (the plan then depends on the machine's load). The longest simplification of assignment 2 took 0.43 s
+            on an idle core and went past 3 s with four runs and two busy loops on two cores.
         simplify_steps: simplification budget of an OMPL path: random shortcut attempts.
         planner_range: step length of the sampling planners (rad); None: OMPL's own (20 % of the joint space's
             extent). The free moves are planned at ``check_resolution`` with this range, not at the library's
@@ -57,7 +58,7 @@ class MotionConfig:
     check_resolution: float = 0.01
     recheck_rate: float = 100.0
     target_keepout: float = 0.03
-    simplify_time: float = 3.0
+    simplify_time: float = 10.0
     simplify_steps: int = 200
     planner_range: float | None = None
     seed_free_speed: float = 0.3
