@@ -137,6 +137,7 @@ def test_defaults_are_the_benchmark_tuned_settings() -> None:
     assert cfg.time_limit == bench.time_limit and cfg.resolution == bench.resolution and cfg.range == bench.range
     assert cfg.simplifier == bench.simplifier
     assert cfg.restart == bench.restart
+    assert (cfg.simplify_steps, cfg.simplify_time) == (bench.simplify_steps, bench.simplify_time)
 
 
 def _assert_parts_within_total(res) -> None:

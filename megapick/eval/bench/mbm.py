@@ -35,7 +35,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--resolution", type=float, default=0.1, help="planning validity resolution (rad)")
     parser.add_argument("--range", type=float, default=0.5, help="planner range (rad); default %(default)s")
     parser.add_argument("--simplifier", default="auto", help="auto | shortcut | ompl | none")
-    parser.add_argument("--simplify-time", type=float, default=0.3, help="simplification budget (s)")
+    parser.add_argument(
+        "--simplify-steps", type=int, default=200, help="shortcut attempts per path (the simplification's budget)"
+    )
+    parser.add_argument(
+        "--simplify-time", type=float, default=3.0, help="wall-clock safety cap of the simplification (s)"
+    )
     parser.add_argument("--restart", type=float, default=None, help="restart first-solution planners every S seconds")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", type=Path, default=None, help="write the results here")
@@ -154,6 +159,7 @@ def run(args: argparse.Namespace) -> int:
         "resolution": args.resolution,
         "range": args.range,
         "restart": args.restart,
+        "simplify_steps": args.simplify_steps,
         "simplify_time": args.simplify_time,
         "planners": {},
         "loadavg_start": list(os.getloadavg()),
@@ -176,6 +182,7 @@ def run(args: argparse.Namespace) -> int:
                     range=args.range,
                     simplifier=args.simplifier,
                     restart=args.restart,
+                    simplify_steps=args.simplify_steps,
                     simplify_time=args.simplify_time,
                     seed=args.seed,
                 )
