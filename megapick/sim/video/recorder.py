@@ -7,7 +7,7 @@ frames, for the renderer (:mod:`megapick.sim.video.renderer`), which poses a ren
 the cell the same way, composes and encodes the frames. The video shows the simulator's states,
 one per frame time; :meth:`VideoRecorder.close` waits until the file is finished.
 
-The renderer is a fork of this process (see :mod:`megapick.sim.video.renderer` for why and what
+The renderer is a separate Python process (see :mod:`megapick.sim.video.renderer` for why and what
 it leaves alone); the messages go to it through a pipe as a pickle stream, written by a thread
 of the recorder so that the simulation never waits on the pipe, and its summary comes back on a
 pipe of its own.
@@ -18,10 +18,11 @@ from __future__ import annotations
 import contextlib
 import logging
 import math
-import multiprocessing
 import os
 import pickle
 import queue
+import subprocess
+import sys
 import threading
 from collections.abc import Sequence
 from pathlib import Path
@@ -43,7 +44,6 @@ from megapick.sim.video.messages import (
     VideoSummary,
 )
 from megapick.sim.video.overlay import inset_width
-from megapick.sim.video.renderer import run_renderer
 
 log = logging.getLogger(__name__)
 
@@ -67,7 +67,7 @@ class VideoRecorder:
     perception uses, and :meth:`close` at the end.
 
     Raises:
-        MegapickError: a frame rate or size out of range, or a platform that cannot fork.
+        MegapickError: a frame rate or size out of range, or a renderer that cannot be started.
     """
 
     def __init__(
@@ -175,7 +175,7 @@ class VideoRecorder:
             self._feeder.join()
             self._summary = _summary_of(self._answer)
             self._answer.close()
-            self._process.join()
+            self._process.wait()
             self.frames, self.render_s = self._summary.frames, self._summary.render_s
             log.info(
                 "video: %d frames, %.1f s rendering, %.1f s encoding -> %s",
@@ -209,32 +209,37 @@ class VideoRecorder:
         self._check_open()
         if self._stopped:
             return
-        if not self._process.is_alive():
-            self._stopped = f"the renderer process ended (exit code {self._process.exitcode})"
+        if self._process.poll() is not None:
+            self._stopped = f"the renderer process ended (exit code {self._process.returncode})"
             log.warning("video %s: %s; the run goes on without it", self.path, self._stopped)
             return
         self._queue.put(message)
 
 
-def _start_renderer() -> tuple[multiprocessing.Process, BinaryIO, BinaryIO]:
-    """Fork the renderer; returns its process, the write end of its message pipe and the read end of its
-    summary pipe.
+def _start_renderer() -> tuple[subprocess.Popen, BinaryIO, BinaryIO]:
+    """Start the renderer (a fresh interpreter: ``python -m megapick.sim.video.renderer``); returns its process,
+    the write end of its message pipe and the read end of its summary pipe.
 
-    Raises:
-        MegapickError: this platform cannot fork (Windows).
+    A fresh interpreter, not a fork: a fork of a process whose threads (torch's, OpenCV's) held locks at the
+    fork deadlocks on them in the child.
     """
-    if "fork" not in multiprocessing.get_all_start_methods():
-        raise MegapickError("the run video forks its renderer, which this platform cannot do")
     stream_r, stream_w = os.pipe()
     answer_r, answer_w = os.pipe()
-    process = multiprocessing.get_context("fork").Process(
-        target=run_renderer, args=(stream_r, answer_w, (stream_w, answer_r)), name="megapick-video", daemon=True
-    )
     try:
-        process.start()
+        process = subprocess.Popen(
+            [sys.executable, "-m", "megapick.sim.video.renderer", str(stream_r), str(answer_w)],
+            pass_fds=(stream_r, answer_w),
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+        )
+    except OSError as exc:
+        for fd in (stream_r, stream_w, answer_r, answer_w):
+            os.close(fd)
+        raise MegapickError(f"the video renderer could not be started: {exc}") from exc
     finally:
-        os.close(stream_r)
-        os.close(answer_w)
+        with contextlib.suppress(OSError):
+            os.close(stream_r)
+            os.close(answer_w)
     return process, os.fdopen(stream_w, "wb"), os.fdopen(answer_r, "rb")
 
 

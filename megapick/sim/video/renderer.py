@@ -7,12 +7,10 @@ the frame (the scene of :mod:`~megapick.sim.video.scene`, the robot drawn by
 and hands it to the encoder. Running beside the simulation, it keeps the run's own process
 free of rendering.
 
-The process is a fork of the recorder's (:func:`run_renderer`): it starts at once, with every
-module already imported (a fresh interpreter spent 1.1 s of CPU on its imports, most of it
-``trimesh``, while the run's warm-up needed the CPU too). It only uses what it creates after the
-fork (its own pybullet client, TinyRenderer, OpenCV on one thread, an ffmpeg process) and ends
-with ``os._exit`` (``multiprocessing`` does that), so nothing of the parent's (its pybullet
-client, an EGL context, torch's threads) is touched or torn down twice.
+The process is a fresh interpreter (``python -m megapick.sim.video.renderer STREAM_FD ANSWER_FD``,
+:func:`run_renderer`), started by the recorder with the two pipe ends passed down. A fork would start
+sooner (no imports: about 1.1 s of CPU, most of it ``trimesh``), but a fork of a process whose threads
+(torch's, OpenCV's) held locks at that moment deadlocks on them in the child.
 """
 
 from __future__ import annotations
@@ -22,6 +20,7 @@ import logging
 import os
 import pickle
 import signal
+import sys
 import time
 from collections.abc import Iterator
 from typing import Any, BinaryIO
@@ -167,7 +166,7 @@ def serve(stream: BinaryIO, answer: BinaryIO) -> VideoSummary:
 
 
 def run_renderer(stream_fd: int, answer_fd: int, foreign_fds: tuple[int, ...]) -> None:
-    """Entry of the renderer process (forked from the recorder's): serve the message pipe.
+    """Entry of the renderer process: serve the message pipe.
 
     Args:
         stream_fd: read end of the message pipe.
@@ -180,3 +179,7 @@ def run_renderer(stream_fd: int, answer_fd: int, foreign_fds: tuple[int, ...]) -
         os.close(fd)
     with os.fdopen(stream_fd, "rb") as stream, os.fdopen(answer_fd, "wb") as answer:
         serve(stream, answer)
+
+
+if __name__ == "__main__":
+    run_renderer(int(sys.argv[1]), int(sys.argv[2]), ())
