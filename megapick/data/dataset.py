@@ -320,7 +320,10 @@ class Generator:
         cam = self._camera(rng)
         m = cam.model
         light = np.asarray(LIGHT_DIRECTION, float) + rng.uniform(-0.6, 0.6, 3) * np.array([1, 1, 0.3])
-        rgb, depth, seg = cam.render(  # keyword order is the order of the random draws
+        # one render call for the whole image, as every dataset was made (the keyword order is the order of the
+        # random draws): a seed keeps its frames
+        rgb, depth, seg = cam.render(
+            tiled=False,
             lightDirection=list(light / np.linalg.norm(light)),
             lightColor=list(rng.uniform(0.75, 1.0, 3)),
             lightAmbientCoeff=float(rng.uniform(0.3, 0.7)),

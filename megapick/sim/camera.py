@@ -315,6 +315,8 @@ class SimCamera:
             self._model = model
         self.renderer = attach_renderer(client, self.spec.renderer)
         self._tiles = render_tiles(self._model, self.renderer)
+        # the whole image in one render call (EGL resamples it beyond 1024 x 768 px): see render(tiled=False)
+        self._whole = render_tiles(self._model, self.renderer if self.renderer == p.ER_TINY_RENDERER else -1)[:1]
         self._frames = 0
         log.debug(
             "camera %dx%d region %s of %dx%d, renderer %s",
@@ -335,11 +337,16 @@ class SimCamera:
     def renderer_name(self) -> str:
         return renderer_name(self.renderer)
 
-    def render(self, *, shadow: bool = True, **lighting: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def render(
+        self, *, shadow: bool = True, tiled: bool = True, **lighting: Any
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Noise-free ``(rgb (H,W,3) uint8, depth (H,W) float32 m, segmentation (H,W) int32)``.
 
         Args:
             shadow: cast shadows.
+            tiled: render in tiles that EGL renders exactly (see :func:`render_tiles`); ``False``: the whole
+                image in one call, as the synthetic datasets are rendered (with EGL, resampled beyond
+                1024 x 768 px; the same as tiled with TinyRenderer).
             lighting: pybullet light settings for this frame (``LIGHT_KEYS``: lightDirection,
                 lightColor, lightDistance, lightAmbientCoeff, lightDiffuseCoeff,
                 lightSpecularCoeff); default: light from ``LIGHT_DIRECTION``.
@@ -352,7 +359,7 @@ class SimCamera:
         rgba = np.empty((m.height, m.width, 4), dtype=np.uint8)
         buf = np.empty((m.height, m.width), dtype=np.float32)
         seg = np.empty((m.height, m.width), dtype=np.int32)
-        for u0, v0, u1, v1, view, proj in self._tiles:
+        for u0, v0, u1, v1, view, proj in self._tiles if tiled else self._whole:
             w, h = u1 - u0, v1 - v0
 
             def grab(w: int = w, h: int = h, view: list = view, proj: list = proj) -> tuple:
