@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import ctypes
 import logging
-import math
 import os
 import pkgutil
 import time
@@ -443,9 +442,3 @@ def depth_edges(z: np.ndarray, jump: float) -> np.ndarray:
     grown[:, 1:] |= e[:, :-1]
     grown[:, :-1] |= e[:, 1:]
     return grown
-
-
-def overview_model(width: int = 1280, height: int = 720, hfov: float = math.radians(70.0)) -> CameraModel:
-    """A wide camera in front of and above the table that shows the robot, the table and the blocks."""
-    T = look_at(eye=(1.75, 1.8, 1.95), target=(0.42, 0.38, 1.18))
-    return CameraModel.from_fov(width, height, hfov, T)

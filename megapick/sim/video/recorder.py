@@ -231,6 +231,9 @@ def _start_renderer() -> tuple[subprocess.Popen, BinaryIO, BinaryIO]:
             pass_fds=(stream_r, answer_w),
             stdin=subprocess.DEVNULL,
             stdout=subprocess.DEVNULL,
+            # a process group of its own (setsid): Linux's autogroup scheduling then shares the CPU between the run
+            # and its renderer when other jobs keep the cores busy, instead of the renderer taking the run's share
+            start_new_session=True,
         )
     except OSError as exc:
         for fd in (stream_r, stream_w, answer_r, answer_w):
