@@ -406,6 +406,17 @@ _CANDIDATE_ROTATIONS = {
 }
 
 
+def resting_rotation(name: str) -> np.ndarray:
+    """(3, 3) surface <- block rotation of the resting pose ``name`` (one of ``RESTING_NAMES``), stable or not.
+
+    Raises:
+        MegapickError: an unknown name.
+    """
+    if name not in _CANDIDATE_ROTATIONS:
+        raise MegapickError(f"unknown resting pose {name!r}; known: {', '.join(RESTING_NAMES)}")
+    return np.round(_CANDIDATE_ROTATIONS[name], 12)
+
+
 @functools.cache
 def _all_resting_poses(cls: BlockClass) -> tuple[RestingPose, ...]:
     from megapick.model.block_mesh import block_mesh

@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from megapick.model.catalog import CATALOG
-from megapick.model.geometry import yaw_of
+from megapick.model.catalog import CATALOG, RESTING_NAMES, resting_rotation
+from megapick.model.geometry import rot_z, yaw_of
 
 
 @dataclass(frozen=True, eq=False)
@@ -44,6 +44,14 @@ class DetectedBlock:
             return self.source_id
         x, y, _ = self.position
         return f"{self.cls}@{x:.3f},{y:.3f}"
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """(3, 3) world <- block: the yaw about the world z after the resting rotation; the yaw alone for a
+        pose that is none of ``RESTING_NAMES`` (``"tilted"``: perception could not name it)."""
+        if self.resting in RESTING_NAMES:
+            return rot_z(float(self.yaw)) @ resting_rotation(self.resting)
+        return rot_z(float(self.yaw))
 
 
 def resting_from_rotation(cls_name: str, rotation: np.ndarray) -> tuple[str, float]:

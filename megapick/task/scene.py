@@ -9,7 +9,7 @@ import numpy as np
 
 from megapick.model.catalog import CATALOG
 from megapick.model.detected_block import DetectedBlock
-from megapick.model.geometry import pose, rot_z
+from megapick.model.geometry import pose
 from megapick.model.workcell import TABLE, Box
 from megapick.task.arm_models import ArmModels
 from planning.collision import CollisionChecker, CollisionWorld
@@ -53,7 +53,7 @@ class Scene:
             if id(b) in ex:
                 continue
             size = np.asarray(CATALOG[b.cls].size, dtype=float)
-            centre = pose(rot_z(b.yaw), b.position) @ pose(np.eye(3), [0.0, 0.0, size[2] / 2])
+            centre = pose(b.rotation, b.position) @ pose(np.eye(3), [0.0, 0.0, size[2] / 2])
             w.add_box(self.block_name(i), tuple(size + 2 * self.padding), centre)
         return w
 
