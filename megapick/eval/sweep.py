@@ -65,6 +65,8 @@ RESULT_COLUMNS: tuple[str, ...] = (
     "collisions",
     "retries",
     "stack_level",
+    "start_resting",
+    "regrasps",
     "run_success",
     "run_sim_time_s",
     "run_wall_time_s",
@@ -73,9 +75,20 @@ RESULT_COLUMNS: tuple[str, ...] = (
     "job_rows",
     "job_wall_s",
 )
-_INT_COLUMNS = {"seed", "collisions", "retries", "stack_level", "job_rows"}
+_INT_COLUMNS = {"seed", "collisions", "retries", "stack_level", "regrasps", "job_rows"}
 _BOOL_COLUMNS = {"success", "run_success"}
-_STR_COLUMNS = {"scenario", "planner", "perception", "block", "class", "detected_class", "failure", "job", "job_status"}
+_STR_COLUMNS = {
+    "scenario",
+    "planner",
+    "perception",
+    "block",
+    "class",
+    "detected_class",
+    "failure",
+    "start_resting",
+    "job",
+    "job_status",
+}
 # KPIs summarised per planner and scenario: (column, label, unit scale, unit, over placed blocks only)
 SUMMARY_KPIS: tuple[tuple[str, str, float, str, bool], ...] = (
     ("kpi_1_1_detection_s", "KPI 1-1 detection", 1.0, "s", False),
@@ -89,6 +102,7 @@ SUMMARY_KPIS: tuple[tuple[str, str, float, str, bool], ...] = (
     ("min_sigma", "min sigma_min (median / p5 / smallest)", 1.0, "", True),
     ("collisions", "collisions", 1.0, "", False),
     ("retries", "retries", 1.0, "", False),
+    ("regrasps", "regrasps", 1.0, "", False),
 )
 DEFAULT_JOB = "megapick.eval.sweep:run_job"
 

@@ -67,6 +67,9 @@ BLOCK_FIELDS: tuple[str, ...] = (
 # per-block extras (optional in a kpis.json, always written by BlockRecord)
 BLOCK_EXTRAS: tuple[str, ...] = (
     "planning_time_s",
+    "start_resting",
+    "regrasps",
+    "steps",
     "stack_level",
     "target_position",
     "target_yaw",
@@ -158,6 +161,11 @@ class BlockRecord:
         final_position: (3,) measured bottom-face centre after release, or ``None``.
         final_yaw: measured yaw after release (rad).
         phases: durations (s) of the named phases, e.g. ``{"approach": 1.2, "descend": 0.4, ...}``.
+        start_resting: the resting pose the block lay in at the start (as spawned).
+        regrasps: put-downs on a free spot in another resting pose before the final place (each followed by a
+            new grasp).
+        steps: every carry of the block in order, as text (``side_x_pos -> side_y_pos at a free spot (x, y):
+            measured side_y_pos``, ``side_y_pos -> upright at the target``).
     """
 
     id: str
@@ -180,6 +188,9 @@ class BlockRecord:
     final_position: tuple[float, ...] | None = None
     final_yaw: float = math.nan
     phases: dict[str, float] = field(default_factory=dict)
+    start_resting: str = "upright"
+    regrasps: int = 0
+    steps: list[str] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         self.target_position = _vec(self.target_position)
@@ -237,6 +248,9 @@ class BlockRecord:
             "final_position": list(self.final_position) if self.final_position is not None else None,
             "final_yaw": float(self.final_yaw),
             "phases": {str(k): float(v) for k, v in self.phases.items()},
+            "start_resting": self.start_resting,
+            "regrasps": int(self.regrasps),
+            "steps": list(self.steps),
         }
 
     @classmethod
@@ -264,6 +278,9 @@ class BlockRecord:
                 final_position=d.get("final_position"),
                 final_yaw=_f(d.get("final_yaw")),
                 phases={str(k): _f(v) for k, v in (d.get("phases") or {}).items()},
+                start_resting=str(d.get("start_resting") or "upright"),
+                regrasps=int(d.get("regrasps") or 0),
+                steps=[str(x) for x in d.get("steps") or ()],
             )
         except KeyError as exc:
             raise MegapickError(f"block record lacks the key {exc.args[0]!r}: {dict(d)!r}") from exc

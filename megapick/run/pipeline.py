@@ -12,6 +12,7 @@ simulator: the run succeeds only when every block lies at its target.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
@@ -24,8 +25,9 @@ import numpy as np
 
 from megapick.errors import MegapickError
 from megapick.model.catalog import CATALOG
-from megapick.model.detected_block import DetectedBlock
+from megapick.model.detected_block import DetectedBlock, resting_from_rotation
 from megapick.model.scenario import Scenario
+from megapick.model.workcell import TABLE_TOP_Z
 from megapick.run.detection_boxes import detection_boxes
 from megapick.run.executor import Executor, ExecutorConfig, StepResult
 from megapick.run.kpis import BlockRecord, RunRecord
@@ -34,7 +36,7 @@ from megapick.run.traces import RunTraces, TraceRecorder
 from megapick.task.grasps import GraspStatus, yaw_symmetry
 from megapick.task.motion import MotionConfig, MotionPlan, MotionPlanner, MotionStatus
 from megapick.task.stages import GripperAction, Stage
-from megapick.task.task_planner import Task, TaskPlanner, TaskPlannerConfig, obstacles_with_memory
+from megapick.task.task_planner import TargetKind, Task, TaskPlanner, TaskPlannerConfig, obstacles_with_memory
 from megapick.task.transfer_planners import get_planner
 
 log = logging.getLogger(__name__)
@@ -46,7 +48,12 @@ class PipelineConfig:
 
     Attributes:
         max_retries: retries per block after a failed step (each from a fresh camera frame).
-        max_tasks: safety bound on the number of tasks in one run (per block in the layout).
+        max_tasks: safety bound on the number of tasks in one run (per block in the layout; a block turned
+            upright by regrasps takes one task per carry).
+        max_regrasps: most put-downs of one block on free spots; a block that would need more is failed (its
+            poses after each put-down were measured, and the sequence keeps failing to be planned).
+        regrasp: turn blocks that do not lie upright with regrasps (``TaskPlannerConfig.regrasp``); off: they are
+            reported as failed.
         friction_anchors: pybullet friction anchors on the finger pads and the blocks (the cell's setting,
             ``megapick.sim.cell.FRICTION_ANCHORS``).
         video_fps: frame rate of ``--video`` (frames per simulated second).
@@ -65,7 +72,9 @@ class PipelineConfig:
     max_retries: int = 2
     retry_clearance: float = 0.022
     back_off_rise: float = 0.08
-    max_tasks: int = 4
+    max_tasks: int = 8
+    regrasp: bool = True
+    max_regrasps: int = 3
     friction_anchors: bool = True
     video_fps: float = 30.0
     video_size: tuple[int, int] = (1280, 720)
@@ -144,6 +153,8 @@ class _Attempt:
     phases: dict[str, float] = field(default_factory=dict)
     at_block: bool = False  # it stopped with the gripper at the block (before the transfer)
     opening: float = math.nan  # the grasp's finger opening (m)
+    task: Task | None = None  # the option of the task that was planned and executed
+    put_down: str = ""  # a regrasp's put-down: the resting pose measured after the release
 
 
 def _window_stats(recorder: TraceRecorder, t0: float, t1: float) -> tuple[float, float]:
@@ -207,7 +218,7 @@ class _Run:
             viewpoint = None
             if perception == "detector":
                 viewpoint = tuple(float(c) for c in self.cell.camera.spec.position[:2])
-            self.tasks = TaskPlanner(scenario, config=TaskPlannerConfig(viewpoint=viewpoint))
+            self.tasks = TaskPlanner(scenario, config=TaskPlannerConfig(viewpoint=viewpoint, regrasp=config.regrasp))
             self.motion = MotionPlanner(
                 self.spec, scenario.robot, self.cell.static_boxes(), config.motion, seed=self.seed
             )
@@ -219,7 +230,8 @@ class _Run:
             self.close()
             raise
         self.records: dict[str, BlockRecord] = {
-            bid: BlockRecord(id=bid, cls=cb.cls) for bid, cb in self.cell.blocks.items()
+            bid: BlockRecord(id=bid, cls=cb.cls, start_resting=self._spawn_resting(bid))
+            for bid, cb in self.cell.blocks.items()
         }
         self.done: set[str] = set()
         self.final: dict[str, tuple[np.ndarray, float]] = {}  # id -> (target, target yaw)
@@ -227,6 +239,11 @@ class _Run:
         self.put_down: list[DetectedBlock] = []
         self.failed: dict[str, str] = {}
         self.counters = RunCounters()
+
+    def _spawn_resting(self, bid: str) -> str:
+        """The resting pose of block ``bid`` as spawned (read from the simulator)."""
+        cls = self.cell.blocks[bid].cls
+        return resting_from_rotation(cls, self.cell.block_pose(bid)[1])[0]
 
     # --- reporting ----------------------------------------------------------------------------
     def _emit(self, block: str, cls: str, phase: str, message: str = "", record: BlockRecord | None = None) -> None:
@@ -295,15 +312,36 @@ class _Run:
                 self.tasks.mark_failed(block, self.failed.get(bid, "already handled"))
                 continue
             rec = self.records[bid]
+            if rec.regrasps >= self.config.max_regrasps:
+                final = [t for t in task.options() if t.kind is not TargetKind.REGRASP]
+                if not final:
+                    reason = (
+                        f"still {block.resting} after {rec.regrasps} regrasps (max_regrasps): no carry to its "
+                        f"destination is planned from there; next would be: {task.reason}"
+                    )
+                    self.tasks.mark_failed(block, reason)
+                    self._fail(bid, reason)
+                    continue
+                task = dataclasses.replace(final[0], alternatives=tuple(final[1:]))
             rec.kpi_1_1_detection_s += sensed.wall_s + pending_detection.pop(bid, 0.0)
             rec.phases["perception_render"] = rec.phases.get("perception_render", 0.0) + sensed.render_s
-            rec.stack_level = int(task.stack_level)
-            rec.target_position = tuple(float(v) for v in task.target_position)
-            rec.target_yaw = float(task.target_yaw)
             self._emit(bid, rec.cls, "perceive", f"{sensed.wall_s * 1000:.1f} ms")
             others = self._obstacles(sensed.blocks, block)
             attempt = self._attempt(bid, block, others, task, self.config.retry_clearance if bid in wide else None)
+            if attempt.ok and attempt.task is not None and attempt.task.kind is TargetKind.REGRASP:
+                # put down for a regrasp: the next frame measures where and how it lies, and the task planner
+                # plans the rest of its sequence from there
+                self.tasks.record_put_down(attempt.task)
+                rec.regrasps += 1
+                rec.steps.append(f"{attempt.task.describe()}: measured {attempt.put_down}")
+                self._emit(bid, rec.cls, "put down", f"{attempt.put_down}, regrasp {rec.regrasps}")
+                continue
             if attempt.ok:
+                task = attempt.task if attempt.task is not None else task
+                rec.steps.append(f"{task.describe()}: {task.reason}")
+                rec.stack_level = int(task.stack_level)
+                rec.target_position = tuple(float(v) for v in task.target_position)
+                rec.target_yaw = float(task.target_yaw)
                 self.done.add(bid)
                 self.final[bid] = (np.asarray(task.target_position, dtype=float), float(task.target_yaw))
                 if self.perception_mode == "detector":
@@ -384,28 +422,35 @@ class _Run:
     def _attempt(
         self, bid: str, block: DetectedBlock, others: list[DetectedBlock], task: Task, clearance: float | None = None
     ) -> _Attempt:
+        """Plan the task (its alternatives in turn while none can be planned) and execute the first plan."""
         rec = self.records[bid]
         q_now = self.cell.arm_state()[0]
         self._emit(bid, rec.cls, "plan")
-        plan = self.motion.plan(q_now, block, others, task.target_position, task.target_yaw, clearance)
-        if not plan.ok and clearance is not None:
-            log.info("block %s: no plan with the wider opening (%s); the usual one", bid, plan.reason)
-            rec.kpi_1_2_planning_s += plan.planning_s
-            plan = self.motion.plan(q_now, block, others, task.target_position, task.target_yaw)
-        rec.kpi_1_2_planning_s += plan.planning_s
-        for k, v in plan.timings.items():
-            rec.phases[f"plan_{k}"] = rec.phases.get(f"plan_{k}", 0.0) + v
+        first: tuple[Task, MotionPlan] | None = None
+        plan = None
+        for option in task.options():
+            plan = self._plan(bid, q_now, block, others, option, clearance)
+            if first is None:
+                first = (option, plan)
+            if plan.ok:
+                task = option
+                break
+            log.info("block %s: %s cannot be planned (%s)", bid, option.describe(), plan.reason)
+        assert plan is not None and first is not None
         if not plan.ok:
+            task, plan = first
             retryable = not (
                 plan.status is MotionStatus.NO_GRASP
                 and plan.grasp is not None
                 and plan.grasp.status is GraspStatus.NO_PLACE
+                and not task.alternatives
             )
             self._emit(bid, rec.cls, "plan", f"failed: {plan.reason}")
-            return _Attempt(False, f"planning failed: {plan.reason}", retryable)
+            return _Attempt(False, f"planning failed: {plan.reason}", retryable, task=task)
         self._emit(bid, rec.cls, "plan", f"{plan.planning_s:.2f} s, {plan.motion_time:.2f} s of motion")
         t0 = self.cell.sim_time
         result = self._execute(bid, plan, task)
+        result.task = task
         rec.kpi_1_2_motion_s += result.motion_time
         rec.collisions += result.collisions
         for k, v in result.phases.items():
@@ -415,6 +460,28 @@ class _Run:
         if not math.isnan(sig):
             rec.min_sigma = sig if math.isnan(rec.min_sigma) else min(rec.min_sigma, sig)
         return result
+
+    def _plan(
+        self,
+        bid: str,
+        q_now: np.ndarray,
+        block: DetectedBlock,
+        others: list[DetectedBlock],
+        task: Task,
+        clearance: float | None,
+    ) -> MotionPlan:
+        """The motion plan of one task option (with the wider opening first when asked, then the usual one)."""
+        rec = self.records[bid]
+        args = dict(grasps=task.grasps, target_resting=task.place_resting, target_yaws=task.target_yaws)
+        plan = self.motion.plan(q_now, block, others, task.target_position, task.target_yaw, clearance, **args)
+        if not plan.ok and clearance is not None:
+            log.info("block %s: no plan with the wider opening (%s); the usual one", bid, plan.reason)
+            rec.kpi_1_2_planning_s += plan.planning_s
+            plan = self.motion.plan(q_now, block, others, task.target_position, task.target_yaw, **args)
+        rec.kpi_1_2_planning_s += plan.planning_s
+        for k, v in plan.timings.items():
+            rec.phases[f"plan_{k}"] = rec.phases.get(f"plan_{k}", 0.0) + v
+        return plan
 
     def _execute(self, bid: str, plan: MotionPlan, task: Task) -> _Attempt:
         """Run the plan's segments in the cell, verifying the grasp and the placement."""
@@ -472,12 +539,19 @@ class _Run:
         ex.allowed_bodies.discard(body)
         ex.event(bid, "end")
         ex.hold(self.config.executor.release_settle_time)
+        out.motion_time = out.release_time - t_start
+        if task.kind is TargetKind.REGRASP:
+            p, R = cell.block_pose(bid)
+            out.put_down = resting_from_rotation(rec.cls, R)[0]
+            if float(p[2]) > TABLE_TOP_Z + 0.1:
+                return stop("put down: the block came up with the fingers")
+            out.ok = True
+            return out
         placed, meas = ex.verify_placed(bid, task.target_position, task.target_yaw, sym, tol.position, tol.yaw)
         rec.placement_error_m = meas.position_error
         rec.yaw_error_rad = meas.yaw_error
         rec.final_position = tuple(float(v) for v in meas.position)
         rec.final_yaw = meas.yaw
-        out.motion_time = out.release_time - t_start
         if not placed.ok:
             return stop(f"release: {placed.reason}")
         out.ok = True

@@ -19,14 +19,14 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from enum import Enum
 
 import numpy as np
 
 from megapick.errors import MegapickError
-from megapick.model.catalog import CATALOG, BlockClass
+from megapick.model.catalog import CATALOG, BlockClass, block_pose
 from megapick.model.geometry import pose, rot_z, wrap_angle
 from planning.collision import CollisionChecker
 from planning.ik import IKSolver
@@ -279,20 +279,39 @@ def above(T: np.ndarray, height: float) -> np.ndarray:
 
 
 def place_poses(
-    cls: BlockClass, candidate: GraspCandidate, target: np.ndarray, target_yaw: float, config: GraspConfig
+    cls: BlockClass,
+    candidate: GraspCandidate,
+    target: np.ndarray,
+    target_yaw: float,
+    config: GraspConfig,
+    resting: str = "upright",
+    yaws: Sequence[float] | None = None,
 ) -> list[tuple[float, np.ndarray]]:
-    """Tcp release poses that put the block at ``target`` with ``target_yaw`` modulo its symmetry.
+    """Tcp release poses that put the block down at ``target`` in resting pose ``resting``.
+
+    Args:
+        cls: the block class.
+        candidate: the grasp holding the block (its ``T_block_tcp``).
+        target: (3,) centre of the block's footprint on the supporting surface (m): for an upright block its
+            bottom-face centre, stack height included.
+        target_yaw: yaw asked at the target (rad); every yaw equivalent under the class's symmetry is tried.
+        config: grasp settings (the release height ``place_lift``).
+        resting: the resting pose the block is put down in.
+        yaws: the yaws to try instead of ``target_yaw``'s equivalents (a put-down at a free spot, any yaw).
 
     Returns:
-        (block yaw, tcp pose (4, 4)) for every yaw equivalent to ``target_yaw``.
+        (block yaw, tcp pose (4, 4)) for every yaw tried.
     """
-    sym = yaw_symmetry(cls)
-    n = max(1, round(2 * math.pi / sym))
+    if yaws is None:
+        sym = yaw_symmetry(cls)
+        n = max(1, round(2 * math.pi / sym))
+        yaws = [target_yaw + k * sym for k in range(n)]
+    t = np.asarray(target, dtype=float)
     out = []
-    p = np.asarray(target, dtype=float) + np.array([0.0, 0.0, config.place_lift])
-    for k in range(n):
-        yaw = wrap_angle(target_yaw + k * sym)
-        out.append((yaw, pose(rot_z(yaw), p) @ candidate.T_block_tcp))
+    for y in yaws:
+        yaw = wrap_angle(float(y))
+        p, R = block_pose(cls, float(t[0]), float(t[1]), yaw, resting, surface_z=float(t[2]) + config.place_lift)
+        out.append((yaw, pose(R, p) @ candidate.T_block_tcp))
     return out
 
 
@@ -466,12 +485,19 @@ class GraspPlanner:
         )
 
     def score_place(
-        self, cls: BlockClass, grasp: ScoredGrasp, target: np.ndarray, target_yaw: float, max_branches: int = 4
+        self,
+        cls: BlockClass,
+        grasp: ScoredGrasp,
+        target: np.ndarray,
+        target_yaw: float,
+        max_branches: int = 4,
+        resting: str = "upright",
+        yaws: Sequence[float] | None = None,
     ) -> list[PlacePose]:
-        """Every equivalent release pose for this grasp, scored (best first)."""
+        """Every release pose for this grasp (see :func:`place_poses`), scored (best first)."""
         c = self.config
         out = []
-        for yaw, T in place_poses(cls, grasp.candidate, target, target_yaw, c):
+        for yaw, T in place_poses(cls, grasp.candidate, target, target_yaw, c, resting, yaws):
             T_up = above(T, c.approach_height)
             q_up = q = None
             sig = sig_up = 0.0
@@ -510,17 +536,27 @@ class GraspPlanner:
         target_yaw: float,
         q_current: np.ndarray,
         resting: str = "upright",
+        *,
+        candidates: Sequence[GraspCandidate] | None = None,
+        target_resting: str = "upright",
+        target_yaws: Sequence[float] | None = None,
     ) -> GraspChoice:
         """The best (pick grasp, place pose) pair for a block.
 
         Args:
             cls_name: block class.
-            position: (3,) bottom-face centre of the block (m).
+            position: (3,) block-frame origin of the block (its bottom-face centre), world (m).
             yaw: block yaw (rad).
-            target: (3,) bottom-face centre at the target, stack height included (m).
+            target: (3,) footprint centre on the supporting surface at the destination, stack height included
+                (m): for an upright block its bottom-face centre.
             target_yaw: block yaw asked at the target (rad).
             q_current: (6,) current arm configuration.
-            resting: the block's resting pose; only ``"upright"`` can be grasped top-down.
+            resting: the block's resting pose; without ``candidates`` only ``"upright"`` can be grasped (top-down).
+            candidates: the grasps to score, already placed in the world (``megapick.task.block_grasps`` for a
+                block in any pose); ``None``: the top-down grasps of an upright block.
+            target_resting: the resting pose the block is put down in.
+            target_yaws: the yaws to try at the destination (a free spot: any); ``None``: ``target_yaw`` and its
+                equivalents under the class's symmetry.
         """
         import time
 
@@ -528,18 +564,21 @@ class GraspPlanner:
         if cls_name not in CATALOG:
             raise MegapickError(f"unknown block class {cls_name!r}; known: {', '.join(CATALOG)}")
         cls = CATALOG[cls_name]
-        if resting != "upright":
-            return GraspChoice(
-                GraspStatus.NOT_UPRIGHT, None, None, reason=f"no top-down grasp for a block lying {resting}"
-            )
-        cands = grasp_candidates(cls, np.asarray(position, dtype=float), yaw, self.config)
+        if candidates is None:
+            if resting != "upright":
+                return GraspChoice(
+                    GraspStatus.NOT_UPRIGHT, None, None, reason=f"no top-down grasp for a block lying {resting}"
+                )
+            cands = grasp_candidates(cls, np.asarray(position, dtype=float), yaw, self.config)
+        else:
+            cands = list(candidates)
         if not cands:
-            return GraspChoice(
-                GraspStatus.TOO_WIDE,
-                None,
-                None,
-                reason=f"{cls_name} is wider than the gripper's {MAX_OPENING} m stroke",
+            why = (
+                f"{cls_name} is wider than the gripper's {MAX_OPENING} m stroke"
+                if candidates is None
+                else f"no grasp of {cls_name} takes it {resting} and puts it down {target_resting}"
             )
+            return GraspChoice(GraspStatus.TOO_WIDE, None, None, reason=why)
         scored = sorted(
             (self.score_grasp(c, np.asarray(q_current, dtype=float)) for c in cands), key=lambda s: -s.score
         )
@@ -558,7 +597,7 @@ class GraspPlanner:
         pairs: list[tuple[float, ScoredGrasp, PlacePose]] = []
         all_places: list[PlacePose] = []
         for g in usable:
-            places = self.score_place(cls, g, target, target_yaw)
+            places = self.score_place(cls, g, target, target_yaw, resting=target_resting, yaws=target_yaws)
             all_places.extend(places)
             pairs.extend((g.score + p.score, g, p) for p in places if p.ok)
         pairs.sort(key=lambda x: -x[0])

@@ -29,6 +29,7 @@ from megapick.model.detected_block import DetectedBlock
 from megapick.model.scenario import RobotLimits
 from megapick.model.workcell import Box
 from megapick.task.arm_models import FINGER_JOINTS_LOCKED, ArmModels
+from megapick.task.block_grasps import block_grasps, world_candidates
 from megapick.task.grasps import GraspChoice, GraspConfig, GraspPlanner
 from megapick.task.motion_config import MotionConfig
 from megapick.task.motion_plan import MotionPlan, MotionStatus
@@ -172,6 +173,10 @@ class MotionPlanner:
         target: np.ndarray,
         target_yaw: float,
         clearance: float | None = None,
+        *,
+        grasps: Sequence[str] = (),
+        target_resting: str = "upright",
+        target_yaws: Sequence[float] | None = None,
     ) -> MotionPlan:
         """Plan the whole pick-and-place of ``block``.
 
@@ -179,9 +184,15 @@ class MotionPlanner:
             q_start: (6,) current arm configuration (rad).
             block: the block to pick (its detected pose).
             others: every other detected block (obstacles).
-            target: (3,) bottom-face centre at the destination, stack height included (m).
+            target: (3,) footprint centre at the destination, stack height included (m): for an upright block
+                its bottom-face centre.
             target_yaw: destination yaw (rad).
             clearance: finger opening minus block width for this pick (m); None: the grasp settings'.
+            grasps: names of the grasps that may carry the block (``megapick.task.block_grasps``); empty: every
+                grasp that serves its pose and ``target_resting`` (the top-down ones for an upright block put
+                down upright).
+            target_resting: the resting pose the block is put down in.
+            target_yaws: the yaws to try at the destination; None: ``target_yaw`` and its equivalents.
         """
         t0 = time.perf_counter()
         timings: dict[str, float] = {}
@@ -215,7 +226,27 @@ class MotionPlanner:
             grasp_config = dataclasses.replace(grasp_config, clearance=wider)
         strategy = self.strategy
         gp = GraspPlanner(self.robot, self.ik, open_checker if strategy.checks_grasps else None, grasp_config)
-        choice = gp.choose(block.cls, block.position, block.yaw, target, target_yaw, q_start, block.resting)
+        candidates = None
+        if grasps or block.resting != "upright" or target_resting != "upright":
+            names = set(grasps)
+            pool = tuple(
+                g
+                for g in block_grasps(block.cls, grasp_config)
+                if block.resting in g.serves and target_resting in g.serves and (not names or g.name in names)
+            )
+            candidates = world_candidates(block.cls, block.position, block.rotation, pool)
+        choice = gp.choose(
+            block.cls,
+            block.position,
+            block.yaw,
+            target,
+            target_yaw,
+            q_start,
+            block.resting,
+            candidates=candidates,
+            target_resting=target_resting,
+            target_yaws=target_yaws,
+        )
         timings["grasp"] = choice.compute_time
         if not choice.ok:
             return fail(MotionStatus.NO_GRASP, choice.reason, choice)

@@ -7,9 +7,9 @@ planner node did after each acknowledgement). Each call:
    gave them, and treats any detection near a remembered placement as that placed block (the
    detector gives no stable ids, so placed blocks are recognised by position and class);
 2. sorts out the blocks it cannot do, each with a reason: unknown class, no target for the class,
-   a target off the table or on the ledge, a resting pose with no grasp (only upright blocks have
-   top-down grasps), low confidence, a reason the caller gave with :meth:`TaskPlanner.mark_failed`
-   (e.g. unreachable), or no free place near the target;
+   a target off the table or on the ledge, a resting pose that no sequence of put-downs turns upright
+   (:mod:`megapick.task.regrasp`), low confidence, a reason the caller gave with
+   :meth:`TaskPlanner.mark_failed` (e.g. unreachable), or no free place near the target;
 3. orders the rest to shorten the tool's travel: the pick -> place leg of each block is fixed, so
    the order decides the place -> next-pick legs; an exact search (dynamic programming over
    subsets) up to ``TaskPlannerConfig.exhaustive_max`` blocks, else nearest-next improved by 2-opt / relocation;
@@ -21,13 +21,18 @@ planner node did after each acknowledgement). Each call:
    level higher on that stack (:func:`stack_pitch`: 0.0379 m for Z2 bodies, 0.0211 m for Z1) when
    the target allows stacking and the class has a flat top, else the nearest free slot of a small
    grid around the target that overlaps no placed or waiting block, no other class's target, the
-   ledge, the area below the robot base, and stays on the table.
+   ledge, the area below the robot base, and stays on the table;
+5. a block that does not lie upright first gets the next step of its shortest regrasp sequence: carried
+   straight to its destination when one transfer turns it upright, else put down in the sequence's next
+   pose on a free spot of the table (:meth:`TaskPlanner.free_spots`: clear of the other blocks, every target,
+   the ledge, the base and the table edge); the next call plans again from the pose measured there.
 
 Distances are horizontal (xy) tool travel in metres; the cost is a proxy for cycle time.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from collections.abc import Iterable, Mapping, Sequence
@@ -43,6 +48,7 @@ from megapick.model.detected_block import DetectedBlock
 from megapick.model.geometry import Footprint, wrap_angle
 from megapick.model.scenario import Scenario, TargetSpec
 from megapick.model.workcell import BASE_KEEP_OUT_CENTER, BASE_KEEP_OUT_RADIUS, LEDGE, TABLE, TABLE_TOP_Z, Box
+from megapick.task.regrasp import RegraspPlanner, RegraspSequence
 from planning.robot import RobotModel
 
 log = logging.getLogger(__name__)
@@ -56,6 +62,7 @@ class TargetKind(Enum):
     TARGET = "target"  # on the table at the class target
     STACK = "stack"  # on top of the blocks already placed at the class target
     SLOT = "slot"  # on a free slot next to the class target
+    REGRASP = "regrasp"  # put down on a free spot in another resting pose, to be taken again (a regrasp)
 
 
 @dataclass(frozen=True)
@@ -66,7 +73,14 @@ class TaskPlannerConfig:
         ordering: ``"auto"`` (exact up to ``exhaustive_max`` blocks, else nearest-next + 2-opt),
             ``"nearest"`` (nearest-next only), ``"exhaustive"`` or ``"list"`` (detection order).
         exhaustive_max: most blocks for the exact order search (dynamic programming, 2^n n^2 steps).
-        graspable_resting: resting poses the grasp generator handles (top-down grasps: upright only).
+        regrasp: turn blocks that do not lie upright with regrasps (:mod:`megapick.task.regrasp`); off: only
+            upright blocks are moved, the others are reported.
+        spot_radii: distances (m) from a block at which free spots for its put-downs are looked for (0: where it
+            lies now).
+        spot_angles: directions tried per distance.
+        spot_yaws: yaws tried at a free spot (evenly spread over a full turn).
+        spot_clearance: least free distance between a put-down's footprint and anything else (m).
+        spot_reach: free spots lie within this horizontal distance of the robot base (m).
         min_confidence: detections below this score are not picked.
         max_stack_levels: most blocks in one tower (the base included).
         slot_gap: gap between neighbouring footprints of the slot grid (m).
@@ -88,7 +102,12 @@ class TaskPlannerConfig:
 
     ordering: str = "auto"
     exhaustive_max: int = 10
-    graspable_resting: tuple[str, ...] = ("upright",)
+    regrasp: bool = True
+    spot_radii: tuple[float, ...] = (0.0, 0.08, 0.13, 0.18)
+    spot_angles: int = 12
+    spot_yaws: int = 8
+    spot_clearance: float = 0.012
+    spot_reach: float = 0.55
     min_confidence: float = 0.0
     max_stack_levels: int = 4
     slot_gap: float = 0.01
@@ -125,6 +144,14 @@ class Task:
         order: keys of the remaining placeable blocks in the planned order (this one first).
         tour_length: horizontal tool travel of the planned order from the current tool position (m).
         list_length: the same travel in detection (list) order, for comparison (m).
+        place_resting: the resting pose the block is put down in (``"upright"`` but for a regrasp's put-down).
+        grasps: names of the grasps that may carry the block (``megapick.task.block_grasps``); empty: the
+            top-down grasps of an upright block.
+        target_yaws: yaws to try at the destination (a free spot: any); ``None``: ``target_yaw`` and its
+            equivalents.
+        sequence: the regrasp sequence this step starts (``None`` for an upright block).
+        alternatives: other first steps to plan, in order, when this one cannot be planned (another spot,
+            another sequence).
     """
 
     block: DetectedBlock
@@ -136,10 +163,26 @@ class Task:
     order: tuple[str, ...] = ()
     tour_length: float = math.nan
     list_length: float = math.nan
+    place_resting: str = "upright"
+    grasps: tuple[str, ...] = ()
+    target_yaws: tuple[float, ...] | None = None
+    sequence: RegraspSequence | None = None
+    alternatives: tuple[Task, ...] = ()
 
     @property
     def key(self) -> str:
         return block_key(self.block)
+
+    def options(self) -> tuple[Task, ...]:
+        """This task, then its alternatives."""
+        return (self, *self.alternatives)
+
+    def describe(self) -> str:
+        """The step as text: ``side_x_pos -> side_y_pos at a free spot (0.412, 0.533)`` or ``upright -> target``."""
+        start = self.block.resting
+        x, y = float(self.target_position[0]), float(self.target_position[1])
+        where = f"a free spot ({x:.3f}, {y:.3f})" if self.kind is TargetKind.REGRASP else f"the {self.kind.value}"
+        return f"{start} -> {self.place_resting} at {where}"
 
 
 @dataclass(frozen=True)
@@ -217,8 +260,8 @@ def _dist(a: np.ndarray, b: np.ndarray) -> float:
 
 def block_footprint(block: DetectedBlock, catalog: Mapping[str, BlockClass] = CATALOG) -> Footprint:
     """The table footprint of a detected (``DetectedBlock``-like) block."""
-    p = np.asarray(block.position, dtype=float)
-    return _footprint(catalog.get(block.cls), p[0], p[1], float(block.yaw), block.resting)
+    x, y = _block_centre(block, catalog)
+    return _footprint(catalog.get(block.cls), x, y, float(block.yaw), block.resting)
 
 
 def obstacles_with_memory(
@@ -430,6 +473,7 @@ class TaskPlanner:
         self._robot = robot
         self._state = _State()
         self._target_problems = {c: self._check_target(c, t) for c, t in self.targets.items()}
+        self.regrasp = RegraspPlanner()
 
     # --- public API ------------------------------------------------------------------------------
     @property
@@ -487,6 +531,13 @@ class TaskPlanner:
                 tour_length=tour_length(start, picks, places, order),
                 list_length=tour_length(start, picks, places, range(len(todo))),
             )
+            if first.resting != "upright":
+                steps = self._regrasp_steps(task, others)
+                if isinstance(steps, str):
+                    self.mark_failed(first, steps)
+                    todo.remove(first)
+                    continue
+                task = steps
             self._state.issued[task.key] = task
             log.debug("next task: %s -> %s (%s)", task.key, np.round(pos, 4), reason)
             return task
@@ -518,6 +569,11 @@ class TaskPlanner:
                 task.key, task.block.cls, pos, float(task.target_yaw if yaw is None else yaw), task.stack_level, anchor
             )
         )
+
+    def record_put_down(self, task: Task) -> None:
+        """Forget the regrasp put-down ``task`` once it is carried out: the block is not placed, and its next
+        task is planned from its pose measured where it was put down."""
+        self._state.issued.pop(task.key, None)
 
     # --- steps -----------------------------------------------------------------------------------
     def _sync_done(self, done: set[str]) -> None:
@@ -568,11 +624,11 @@ class TaskPlanner:
         if self._target_problems.get(b.cls):
             return self._target_problems[b.cls]
         resting = b.resting
-        if resting not in self.config.graspable_resting:
-            return (
-                f"block rests '{resting}', but only {', '.join(self.config.graspable_resting)} blocks have grasps "
-                "(top-down grasps only)"
-            )
+        if resting != "upright":
+            if not self.config.regrasp:
+                return f"block rests '{resting}' and regrasps are off: only upright blocks are moved"
+            if not self.regrasp.sequences(b.cls, resting):
+                return self.regrasp.why_none(b.cls, resting)
         conf = float(b.confidence)
         if conf < self.config.min_confidence:
             return f"detection confidence {conf:.2f} below {self.config.min_confidence:.2f}"
@@ -613,22 +669,20 @@ class TaskPlanner:
                 (_footprint(self.catalog.get(pl.cls), pl.position[0], pl.position[1], pl.yaw), f"placed {pl.key}")
             )
         for o in others:
-            p = np.asarray(o.position, dtype=float)
-            obs.append(
-                (
-                    _footprint(self.catalog.get(o.cls), p[0], p[1], float(o.yaw), o.resting),
-                    f"block {block_key(o)}",
-                )
-            )
+            obs.append((block_footprint(o, self.catalog), f"block {block_key(o)}"))
         for cname in self.targets:
             if cname == block.cls:
                 continue
             obs.append((self._target_footprint(cname), f"target of {cname}"))
         return obs
 
-    def _free(self, fp: Footprint, obstacles: Sequence[tuple[Footprint, str]]) -> str | None:
-        """``None`` if ``fp`` is a valid place, else what is in the way."""
+    def _free(
+        self, fp: Footprint, obstacles: Sequence[tuple[Footprint, str]], clearance: float | None = None
+    ) -> str | None:
+        """``None`` if ``fp`` is a valid place (``clearance`` from the obstacles, default the config's), else what
+        is in the way."""
         c = self.config
+        gap = c.clearance if clearance is None else clearance
         (x0, y0), (x1, y1) = TABLE_XY
         if not fp.inside_box((x0, y0), (x1, y1), c.table_margin):
             return "the table edge"
@@ -637,7 +691,7 @@ class TaskPlanner:
         if fp.distance_to_point(BASE_KEEP_OUT_CENTER) < BASE_KEEP_OUT_RADIUS:
             return "the area below the robot base"
         for o, name in obstacles:
-            if fp.overlaps(o, c.clearance):
+            if fp.overlaps(o, gap):
                 return name
         return None
 
@@ -721,3 +775,110 @@ class TaskPlanner:
                 )
             blocked.append(hit)
         return f"no free place near the target of class '{block.cls}' ({why_slot}; {len(cells)} slots blocked)"
+
+    # --- regrasps --------------------------------------------------------------------------------
+    def _regrasp_steps(self, task: Task, others: Sequence[DetectedBlock]) -> Task | str:
+        """The first step of each regrasp sequence of ``task.block`` (the shortest first), as one task with the
+        others as its alternatives; or the reason there is none.
+
+        A sequence of one transfer turns the block upright as it is put down at its destination; if that cannot
+        be planned (the tilted gripper would meet a neighbour of the target, or the tilt is out of reach there),
+        the same transfer turns it upright on a free spot, from where a top-down grasp takes it to the
+        destination. A longer sequence first puts the block down on a free spot in its next pose.
+        """
+        block = task.block
+        options: list[Task] = []
+        spots: dict[str, list[tuple[float, float]]] = {}
+        n = self.config.spot_yaws
+        yaws = tuple(wrap_angle(float(block.yaw) + 2 * math.pi * k / n) for k in range(n))
+
+        def put_down(seq: RegraspSequence, resting: str, why: str) -> list[Task]:
+            if resting not in spots:
+                spots[resting] = self.free_spots(block, resting, others)
+            return [
+                dataclasses.replace(
+                    task,
+                    target_position=np.array([x, y, TABLE_TOP_Z]),
+                    target_yaw=float(block.yaw),
+                    stack_level=0,
+                    kind=TargetKind.REGRASP,
+                    reason=f"regrasp: {why} ({seq.describe()})",
+                    place_resting=resting,
+                    grasps=seq.grasps[0],
+                    target_yaws=yaws,
+                    sequence=seq,
+                )
+                for x, y in spots[resting][:2]
+            ]
+
+        sequences = self.regrasp.sequences(block.cls, block.resting)
+        for seq in sequences:
+            if seq.transfers == 1:
+                options.append(
+                    dataclasses.replace(
+                        task,
+                        grasps=seq.grasps[0],
+                        sequence=seq,
+                        reason=f"{task.reason}; turned upright as it is put down ({seq.describe()})",
+                    )
+                )
+                options += put_down(seq, "upright", "turned upright on a free spot, then taken top-down")
+        for seq in sequences:
+            if seq.transfers > 1:
+                options += put_down(seq, seq.poses[1], f"put down {seq.poses[1]} on a free spot")
+        if not options:
+            if sequences:
+                return f"no free spot on the table to put the block down for a regrasp (rests '{block.resting}')"
+            return self.regrasp.why_none(block.cls, block.resting)
+        return dataclasses.replace(options[0], alternatives=tuple(options[1:8]))
+
+    def free_spots(
+        self, block: DetectedBlock, resting: str, others: Sequence[DetectedBlock]
+    ) -> list[tuple[float, float]]:
+        """Free spots of the table (x, y footprint centres, m) where ``block`` can be put down in ``resting``
+        at any yaw, nearest to the block first: clear of the other blocks, the blocks placed so far, every
+        class target, the ledge, the area below the robot base and the table edge, within reach of the base.
+        The block's own footprint counts as free (it is lifted first)."""
+        c = self.config
+        cls = self.catalog[block.cls]
+        side = (
+            max(cls.resting_pose(resting).footprint)
+            if resting in {p.name for p in cls.resting_poses}
+            else max(cls.size)
+        )
+        obstacles: list[tuple[Footprint, str]] = []
+        for pl in self._state.placed:
+            obstacles.append(
+                (_footprint(self.catalog.get(pl.cls), pl.position[0], pl.position[1], pl.yaw), f"placed {pl.key}")
+            )
+        for o in others:
+            if o is block:
+                continue
+            obstacles.append((block_footprint(o, self.catalog), f"block {block_key(o)}"))
+        for cname in self.targets:
+            obstacles.append((self._target_footprint(cname), f"target of {cname}"))
+        centre = _block_centre(block, self.catalog)
+        bx, by = BASE_KEEP_OUT_CENTER
+        out = []
+        for r in c.spot_radii:
+            for k in range(1 if r == 0 else c.spot_angles):
+                a = 2 * math.pi * k / c.spot_angles
+                x, y = centre[0] + r * math.cos(a), centre[1] + r * math.sin(a)
+                if math.hypot(x - bx, y - by) > c.spot_reach:
+                    continue
+                # a square that holds the footprint at any yaw
+                fp = Footprint(x, y, side * math.sqrt(2), side * math.sqrt(2), 0.0)
+                if self._free(fp, [(o, n) for o, n in obstacles], c.spot_clearance) is None:
+                    out.append((float(x), float(y)))
+        return out
+
+
+def _block_centre(block: DetectedBlock, catalog: Mapping[str, BlockClass]) -> tuple[float, float]:
+    """The centre (x, y) of a block's footprint: its origin moved by the resting pose's centre offset."""
+    p = np.asarray(block.position, dtype=float)
+    cls = catalog.get(block.cls)
+    if cls is None or block.resting not in {q.name for q in cls.resting_poses}:
+        return float(p[0]), float(p[1])
+    off = np.asarray(cls.resting_pose(block.resting).center_offset, dtype=float)
+    c, s = math.cos(float(block.yaw)), math.sin(float(block.yaw))
+    return float(p[0] + c * off[0] - s * off[1]), float(p[1] + s * off[0] + c * off[1])

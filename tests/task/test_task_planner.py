@@ -18,6 +18,7 @@ from megapick.task.task_planner import (
     TargetKind,
     TaskPlanner,
     TaskPlannerConfig,
+    block_footprint,
     plan_order,
     stack_pitch,
     tour_length,
@@ -166,7 +167,7 @@ def test_missing_target_offtable_target_and_lying_block_are_reported():
     blocks = [
         det("n", "X1-Y3-Z2", 0.3, 0.5),
         det("o", "X1-Y4-Z2", 0.4, 0.5),
-        det("l", "X1-Y2-Z2", 0.2, 0.4, resting="side_x_pos"),
+        det("l", "X1-Y2-Z1", 0.2, 0.4, resting="upside_down"),  # no sequence of put-downs turns it over
         det("e", "X2-Y2-Z2", 0.25, 0.6),
         det("ok", "X1-Y1-Z2", 0.3, 0.3),
     ]
@@ -174,10 +175,36 @@ def test_missing_target_offtable_target_and_lying_block_are_reported():
     assert set(reasons) == {"n", "o", "l", "e"}
     assert "no target for class 'X1-Y3-Z2'" in reasons["n"]
     assert "off the table" in reasons["o"] and "1.200" in reasons["o"]
-    assert "upright" in reasons["l"] and "side_x_pos" in reasons["l"]
+    assert "upright" in reasons["l"] and "upside_down" in reasons["l"] and "half turn" in reasons["l"]
     assert "ledge" in reasons["e"]
     task = tp.next_task(blocks, None, set(), tool_position=(0.5, 0.5))
     assert task.block.id == "ok"
+
+
+def test_a_lying_block_is_turned_upright_on_the_way_or_put_down_for_a_regrasp():
+    tp = TaskPlanner(Scen())
+    lying = det("l", "X1-Y2-Z2", 0.3, 0.5, resting="side_x_pos")
+    task = tp.next_task([lying], None, set(), tool_position=(0.5, 0.5))
+    assert task is not None and task.kind is TargetKind.TARGET and task.place_resting == "upright"
+    assert task.grasps and task.sequence is not None and task.sequence.poses == ("side_x_pos", "upright")
+    assert "turned upright" in task.reason
+    flipped = det("f", "X2-Y2-Z2", 0.3, 0.55, resting="upside_down")
+    other = det("o", "X1-Y1-Z2", 0.3, 0.65)
+    tp = TaskPlanner(Scen())
+    task = tp.next_task([flipped, other], None, set(), tool_position=(0.3, 0.5))
+    assert task.block.id == "f" and task.kind is TargetKind.REGRASP
+    assert task.sequence.regrasps == 1 and task.place_resting == task.sequence.poses[1]
+    assert task.target_yaws is not None and len(task.target_yaws) == TaskPlannerConfig().spot_yaws
+    # the spot is free: on the table, clear of the other block and of every target
+    spot = block_footprint(det("s", "X2-Y2-Z2", *task.target_position[:2], resting=task.place_resting), CATALOG)
+    assert not spot.overlaps(block_footprint(other, CATALOG))
+    for t in Scen().targets.values():
+        assert math.hypot(task.target_position[0] - t.x, task.target_position[1] - t.y) > 0.05
+    assert all(a.kind in (TargetKind.REGRASP, TargetKind.TARGET) for a in task.alternatives)
+    # with regrasps off, the lying blocks are reported instead
+    tp = TaskPlanner(Scen(), config=TaskPlannerConfig(regrasp=False))
+    ((b, reason),) = tp.unplaceable([lying])
+    assert b is lying and "regrasps are off" in reason
 
 
 def test_mark_failed_block_is_not_offered_again_even_with_new_ids():
