@@ -91,8 +91,9 @@ def _grip_centres(cls: BlockClass, axis: str, config: GraspConfig) -> list[tuple
     """The middles of the gripped faces to try (block frame), named by where they lie along Y.
 
     The long walls (``x``) are gripped at the body's mid-height, at the grasp offset of
-    :func:`megapick.task.grasps.grasp_offset`, and on a plain block longer than two studs also near either
-    end (a block standing on its end is taken near its upper end, where the gripper body clears it). The end
+    :func:`megapick.task.grasps.grasp_offset`, and on a block longer than two studs also near either end (a
+    block standing on its end is taken near its upper end, where the gripper body clears it); at the low end
+    of a chamfer or a fillet, at the middle of the walls the slope leaves. The end
     walls (``y``) at the mid-height of their vertical part (a chamfer or a fillet rounds their upper part).
     ``z`` (stud tops against the underside's rim) over the studs' middle, and near the ends like ``x``.
     """
@@ -100,8 +101,7 @@ def _grip_centres(cls: BlockClass, axis: str, config: GraspConfig) -> list[tuple
     ends = sy / 2 - END_GRIP
     shifts = [("", 0.0)]
     if ends > 0.01:
-        # a chamfer or a fillet lowers the -Y part of the top: only the +Y end has walls of full height
-        shifts += [("-y", -ends), ("+y", ends)] if cls.shape == "plain" else [("+y", ends)]
+        shifts += [("-y", -ends), ("+y", ends)]
     if axis == "y":
         wall = float(cls.body_height) if cls.shape == "plain" else min(SHAPED_END_WALL, float(cls.body_height))
         return [("", np.array([0.0, 0.0, wall / 2]))]
@@ -109,9 +109,15 @@ def _grip_centres(cls: BlockClass, axis: str, config: GraspConfig) -> list[tuple
         y0 = float(np.mean([s[1] for s in cls.studs]))
         return [(tag, np.array([0.0, y0 + dy, float(cls.size[2]) / 2])) for tag, dy in shifts]
     y0 = grasp_offset(cls, config)
-    return [
-        (tag, np.array([0.0, y0 + dy if dy <= 0 else max(y0, dy), float(cls.body_height) / 2])) for tag, dy in shifts
-    ]
+    out = []
+    for tag, dy in shifts:
+        if cls.shape == "plain" or dy == 0.0:
+            out.append((tag, np.array([0.0, y0 + dy, float(cls.body_height) / 2])))
+        elif dy > 0:  # the +Y end of a chamfer or a fillet has walls of full height
+            out.append((tag, np.array([0.0, max(y0, dy), float(cls.body_height) / 2])))
+        else:  # at the -Y end the slope or the arc leaves walls of SHAPED_END_WALL: grip their middle
+            out.append((tag, np.array([0.0, dy, min(SHAPED_END_WALL, float(cls.body_height)) / 2])))
+    return out
 
 
 def _gripper_points(opening: float) -> np.ndarray:
