@@ -159,8 +159,8 @@ def test_a_grasp_that_does_not_close_backs_off_before_the_retry(monkeypatch, tmp
     plan = motion.MotionPlanner.plan
     starts = []
 
-    def spy(self, q_start, block, others, target, target_yaw, clearance=None):
-        res = plan(self, q_start, block, others, target, target_yaw, clearance)
+    def spy(self, q_start, block, others, target, target_yaw, clearance=None, **kw):
+        res = plan(self, q_start, block, others, target, target_yaw, clearance, **kw)
         starts.append((self, np.array(q_start, dtype=float), block, res))
         return res
 
