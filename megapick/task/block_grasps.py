@@ -166,11 +166,15 @@ def _body_hits_block(cls: BlockClass, T_block_tcp: np.ndarray, margin: float) ->
     return _boxes_overlap(c_block, np.eye(3), h_block, c_body, R, h_body)
 
 
+def _down_angle(z: np.ndarray) -> float:
+    """Angle (rad) between the direction ``z`` (3,) in the world and the world's down direction."""
+    return float(math.acos(max(-1.0, min(1.0, -float(z[2])))))
+
+
 def tilt(R_world_block: np.ndarray, grasp: BlockGrasp) -> float:
     """Angle (rad) between the tool's approach axis and the world's down direction, the block at
     ``R_world_block`` (3, 3)."""
-    z = np.asarray(R_world_block, dtype=float) @ grasp.approach
-    return float(math.acos(max(-1.0, min(1.0, -z[2]))))
+    return _down_angle(np.asarray(R_world_block, dtype=float) @ grasp.approach)
 
 
 def _lowest(cls: BlockClass, resting: str, T_block_tcp: np.ndarray, points: np.ndarray) -> float:
@@ -267,8 +271,7 @@ def _grasp(
 
 def _tilt_in(cls: BlockClass, resting: str, d: np.ndarray) -> float:
     """The tilt (rad) from the vertical of the approach ``d`` (block frame), the block resting in ``resting``."""
-    z = np.asarray(cls.resting_pose(resting).rotation, dtype=float) @ d
-    return float(math.acos(max(-1.0, min(1.0, -z[2]))))
+    return _down_angle(np.asarray(cls.resting_pose(resting).rotation, dtype=float) @ d)
 
 
 def grasps_between(cls_name: str, start: str, end: str, config: GraspConfig | None = None) -> tuple[BlockGrasp, ...]:

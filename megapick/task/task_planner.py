@@ -868,7 +868,7 @@ class TaskPlanner:
                     continue
                 # a square that holds the footprint at any yaw
                 fp = Footprint(x, y, side * math.sqrt(2), side * math.sqrt(2), 0.0)
-                if self._free(fp, [(o, n) for o, n in obstacles], c.spot_clearance) is None:
+                if self._free(fp, obstacles, c.spot_clearance) is None:
                     out.append((float(x), float(y)))
         return out
 
