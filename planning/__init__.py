@@ -47,6 +47,7 @@ _EXPORTS = {
     "TimingStatus": "timing",
     "retime": "timing",
     "point_to_point": "timing",
+    "stop": "timing",
     "verify": "timing",
     "MBMSuite": "mbm",
     "MBMProblem": "mbm",

@@ -546,6 +546,25 @@ def _retime(
     )
 
 
+def _calculate(otg: Any, inp: Any, n: int, t0: float) -> tuple[Any, TimingResult | None]:
+    """Ruckig's trajectory for ``inp``, or (None, the failed result) when it cannot be calculated."""
+    from ruckig import Result
+    from ruckig import Trajectory as RTrajectory
+
+    rt = RTrajectory(n)
+    try:
+        result = otg.calculate(inp, rt)
+    except RuntimeError as exc:
+        return None, TimingResult(
+            TimingStatus.FAILED, None, time.perf_counter() - t0, float("nan"), float("nan"), f"Ruckig: {exc}"
+        )
+    if result not in (Result.Working, Result.Finished):
+        return None, TimingResult(
+            TimingStatus.FAILED, None, time.perf_counter() - t0, float("nan"), float("nan"), f"Ruckig: {result}"
+        )
+    return RuckigTrajectory(rt, n), None
+
+
 def point_to_point(
     q0: np.ndarray,
     q1: np.ndarray,
@@ -561,8 +580,7 @@ def point_to_point(
         limits: velocity, acceleration and jerk limits; jerk None uses 10 x acceleration (1/s).
         qd0, qd1: (n,) start and target velocities (rad/s); default zero (at rest).
     """
-    from ruckig import InputParameter, Result, Ruckig
-    from ruckig import Trajectory as RTrajectory
+    from ruckig import InputParameter, Ruckig
 
     t0 = time.perf_counter()
     n = limits.n
@@ -585,18 +603,9 @@ def point_to_point(
     inp.max_velocity = limits.velocity.tolist()
     inp.max_acceleration = limits.acceleration.tolist()
     inp.max_jerk = jerk.tolist()
-    rt = RTrajectory(n)
-    try:
-        result = otg.calculate(inp, rt)
-    except RuntimeError as exc:
-        return TimingResult(
-            TimingStatus.FAILED, None, time.perf_counter() - t0, float("nan"), float("nan"), f"Ruckig: {exc}"
-        )
-    if result not in (Result.Working, Result.Finished):
-        return TimingResult(
-            TimingStatus.FAILED, None, time.perf_counter() - t0, float("nan"), float("nan"), f"Ruckig: {result}"
-        )
-    traj = RuckigTrajectory(rt, n)
+    traj, failed = _calculate(otg, inp, n, t0)
+    if failed is not None:
+        return failed
     compute = time.perf_counter() - t0
     v = violations(traj, Limits(limits.velocity, limits.acceleration, jerk))
     worst = max(0.0, v["velocity"], v["acceleration"])
@@ -605,3 +614,39 @@ def point_to_point(
             TimingStatus.LIMIT_VIOLATION, traj, compute, worst, 0.0, f"Ruckig exceeded limits by {worst:.3%}"
         )
     return TimingResult(TimingStatus.OK, traj, compute, worst, 0.0)
+
+
+def stop(q0: np.ndarray, qd0: np.ndarray, limits: Limits, qdd0: np.ndarray | None = None) -> TimingResult:
+    """The fastest jerk-limited stop from a moving state (Ruckig's velocity interface, target velocity and
+    acceleration zero): where an interrupted motion can come to rest within the limits.
+
+    Args:
+        q0, qd0: (n,) current positions (rad) and velocities (rad/s).
+        limits: velocity, acceleration and jerk limits; jerk None uses 10 x acceleration (1/s).
+        qdd0: (n,) current accelerations (rad/s^2); default zero.
+
+    Raises:
+        PlanningError: a state of the wrong shape or not finite.
+    """
+    from ruckig import ControlInterface, InputParameter, Ruckig
+
+    t0 = time.perf_counter()
+    n = limits.n
+    state = [np.asarray(x, dtype=float) for x in (q0, qd0, np.zeros(n) if qdd0 is None else qdd0)]
+    for name, x in zip(("q0", "qd0", "qdd0"), state, strict=True):
+        if x.shape != (n,) or not np.all(np.isfinite(x)):
+            raise PlanningError(f"{name} must be a finite array of shape ({n},), got {x!r}")
+    jerk = limits.jerk if limits.jerk is not None else 10.0 * limits.acceleration
+    otg = Ruckig(n)
+    inp = InputParameter(n)
+    inp.control_interface = ControlInterface.Velocity
+    inp.current_position, inp.current_velocity, inp.current_acceleration = (x.tolist() for x in state)
+    inp.target_velocity = [0.0] * n
+    inp.target_acceleration = [0.0] * n
+    inp.max_velocity = np.maximum(limits.velocity, np.abs(state[1])).tolist()
+    inp.max_acceleration = limits.acceleration.tolist()
+    inp.max_jerk = jerk.tolist()
+    traj, failed = _calculate(otg, inp, n, t0)
+    if failed is not None:
+        return failed
+    return TimingResult(TimingStatus.OK, traj, time.perf_counter() - t0, 0.0, 0.0)

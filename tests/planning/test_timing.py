@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from planning.errors import PlanningError
-from planning.timing import Limits, TimingStatus, deviation, point_to_point, retime, verify, violations
+from planning.timing import Limits, TimingStatus, deviation, point_to_point, retime, stop, verify, violations
 from planning.trajectory import SampledTrajectory
 
 LIMITS = Limits(
@@ -231,3 +231,30 @@ def test_states_for_the_collision_recheck_cover_the_timed_path() -> None:
     _, q, _, _ = res.trajectory.sample_uniform(1000.0)
     cover = np.array([np.min(np.max(np.abs(states - x), axis=1)) for x in q])
     assert np.max(cover) <= (0.01 + 3.14e-3) / 2 + 1e-9
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_stop_brings_a_moving_arm_to_rest_within_the_limits(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    q0 = rng.uniform(-2, 2, 6)
+    qd0 = rng.uniform(-1, 1, 6) * LIMITS.velocity
+    res = stop(q0, qd0, LIMITS)
+    assert res.ok, res.reason
+    traj = res.trajectory
+    q, qd, qdd = traj.sample(np.array([0.0, traj.duration]))
+    np.testing.assert_allclose(q[0], q0, atol=1e-9)
+    np.testing.assert_allclose(qd[0], qd0, atol=1e-9)
+    assert np.max(np.abs(qd[1])) < 1e-6 and np.max(np.abs(qdd[1])) < 1e-6  # at rest at the end
+    v = violations(traj, LIMITS)
+    assert v["acceleration"] <= 1e-3 and v["jerk"] <= 0.05
+    # no faster than physics allows: from v at most a, the stop takes at least v / a
+    assert traj.duration >= float(np.max(np.abs(qd0) / LIMITS.acceleration)) - 1e-6
+
+
+def test_a_stop_at_rest_is_immediate_and_bad_states_are_refused() -> None:
+    res = stop(np.zeros(6), np.zeros(6), LIMITS)
+    assert res.ok and res.trajectory.duration < 1e-6
+    with pytest.raises(PlanningError, match="qd0"):
+        stop(np.zeros(6), np.zeros(5), LIMITS)
+    with pytest.raises(PlanningError, match="q0"):
+        stop(np.full(6, np.nan), np.zeros(6), LIMITS)
