@@ -6,7 +6,9 @@ the long side, Z up. Studs sit on a 32 mm grid; outer sizes are 32n - 1 mm.
 Every shape is an extrusion along X of a convex side profile in the (y, z) plane (the
 top of a CHAMFER, TWINFILLET or FILLET block is part of that profile), hollowed from
 below by a shell ``SHELL`` thick, with hollow studs on top. From that one description
-this module derives the collision pieces (convex, for pybullet compounds), the stable
+this module derives the collision pieces (convex, for pybullet compounds; they add the cross
+walls that divide the underside of a plain brick into one cell per stud, and model the studs
+as solid cylinders, see ``docs/physics.md``), the stable
 resting poses and the grasp widths; :mod:`megapick.model.block_mesh` builds the visual mesh and
 :mod:`megapick.sim.block_bodies` the pybullet body.
 """
@@ -35,6 +37,7 @@ STUD_INNER_D = 0.0241
 SHELL = 0.0012
 MASS = 0.1
 STACK_PITCH_Z2 = 0.0379
+STACK_INTERFERENCE = STACK_PITCH_Z2 - BODY_Z2  # m: studs sink into the hollow underside except for this gap
 
 CHAMFER_LOW_Z = 0.019  # z of the chamfer slope at the -Y end (m)
 TWINFILLET_RADIUS = 0.018  # quarter-rounds at both Y ends, from z 0.0195 to 0.0375 (m)
@@ -183,8 +186,24 @@ class BlockClass:
 
     @property
     def collision_pieces(self) -> tuple[ConvexPiece, ...]:
-        """Convex pieces of the hollow block, in the block frame: side walls, end walls, top slices, studs."""
+        """Convex pieces of the hollow block, in the block frame, in this order: side walls (+X, -X), end
+        walls (-Y, +Y), top slices, studs, then the cross walls (:attr:`cross_walls`, last, so that the
+        index of every other piece is the same with or without them)."""
         return _collision_pieces(self)
+
+    @property
+    def cross_walls(self) -> tuple[ConvexPiece, ...]:
+        """The cross walls of the underside: boxes ``SHELL`` thick on the cell boundaries of the stud grid.
+
+        Plain classes with more than one stud only (``()`` for X1-Y1 and the shaped classes): one wall
+        between neighbouring stud rows along Y, and for X2 classes one wall between the two columns along
+        X, each spanning the cavity from z = 0 to the underside of the top (``body_height - SHELL``). They
+        divide the underside into one cell per stud, as on the real bricks (workcell.md), so a brick
+        seated over a single stud cannot slide along its long axis inside its cavity. A stud of the brick
+        below (radius 13.25 mm) clears a cross wall by ``PITCH / 2 - SHELL / 2 - STUD_OUTER_D / 2``
+        (2.15 mm); the walls around the cavity leave it 1.05 mm a side.
+        """
+        return _cross_walls(self)
 
     @property
     def center_of_mass(self) -> np.ndarray:
@@ -358,9 +377,33 @@ def _collision_pieces(cls: BlockClass) -> tuple[ConvexPiece, ...]:
         pose = np.eye(4)
         pose[:3, 3] = [sx, sy, cls.body_height + STUD_HEIGHT / 2]
         pieces.append(ConvexPiece("cylinder", pose, (STUD_OUTER_D / 2, STUD_HEIGHT), None))
+    # cross walls last: hull_files names a hull's OBJ by its piece index, so the other pieces keep theirs
+    pieces.extend(_cross_walls(cls))
     for p in pieces:
         p.pose.setflags(write=False)
     return tuple(pieces)
+
+
+@functools.cache
+def _cross_walls(cls: BlockClass) -> tuple[ConvexPiece, ...]:
+    """The cross walls of a plain class with more than one stud (see :attr:`BlockClass.cross_walls`)."""
+    if cls.shape != "plain" or cls.nx * cls.ny < 2:
+        return ()
+    X, Y, _ = cls.size
+    s = SHELL
+    height = cls.body_height - s  # from the bottom face to the underside of the top
+    walls: list[ConvexPiece] = []
+    for j in range(1, cls.ny):  # between stud rows j - 1 and j, normal to Y, between the side walls
+        pose = np.eye(4)
+        pose[:3, 3] = [0.0, (j - cls.ny / 2) * PITCH, height / 2]
+        walls.append(ConvexPiece("box", pose, (X - 2 * s, s, height), None))
+    for i in range(1, cls.nx):  # between stud columns i - 1 and i, normal to X, between the end walls
+        pose = np.eye(4)
+        pose[:3, 3] = [(i - cls.nx / 2) * PITCH, 0.0, height / 2]
+        walls.append(ConvexPiece("box", pose, (s, Y - 2 * s, height), None))
+    for w in walls:
+        w.pose.setflags(write=False)
+    return tuple(walls)
 
 
 def bounding_box(cls: BlockClass, pieces: bool = False) -> tuple[np.ndarray, np.ndarray]:
@@ -477,3 +520,22 @@ def block_pose(
     offset = Rz[:2, :2] @ np.asarray(pose.center_offset)
     position = np.array([x - offset[0], y - offset[1], surface_z + pose.height])
     return position, rotation
+
+
+def stack_pitch(lower: BlockClass, upper: BlockClass | None = None) -> float:
+    """Height (m) of the bottom of ``upper`` above the bottom of ``lower`` when stacked on it.
+
+    The upper block's hollow underside (``body_height - SHELL`` deep) swallows the lower block's
+    studs (``STUD_HEIGHT`` tall) if it is deep enough, and the upper block then rests on the lower
+    body: pitch = body height (Z2: 0.0375, 0.0379 with the measured 0.4 mm gap). A Z1 underside
+    (17.3 mm) is shallower than the studs (19.5 mm), so it rests on the stud tops instead:
+    0.0185 + 0.0195 - 0.0173 = 0.0207 (+ the gap). Settled stacks in pybullet measured 0.0375
+    (Z2) and 0.0207 (Z1) with the catalog's collision pieces.
+
+    Args:
+        lower: class of the block below.
+        upper: class of the block placed on it (default: the same class).
+    """
+    upper = upper or lower
+    seat = max(float(lower.body_height), float(lower.body_height) + STUD_HEIGHT - (float(upper.body_height) - SHELL))
+    return seat + STACK_INTERFERENCE

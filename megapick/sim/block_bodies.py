@@ -8,6 +8,12 @@ Frames: pybullet reports a body's pose as its inertial frame (the centre of mass
 ``getBasePositionAndOrientation`` is *not* the block frame. Use :func:`block_pose_of` and
 :func:`reset_block_pose`, which convert (the inertial frame here is only translated, never
 rotated, so the orientation is the block's orientation either way).
+
+Stud fit: with the catalog's pieces the studs of a brick go into the hollow underside of the brick
+on it, between its walls and cross walls, with about 1 mm of play a side, so stacked bricks
+interlock. ``spawn_block(..., stud_fit=False)`` makes the model without stud fit (no studs, the
+underside closed), on which bricks only rest flat on each other, held by friction alone; it is
+there to show what the fit does (``docs/physics.md``, ``tests/sim/test_stud_fit.py``).
 """
 
 from __future__ import annotations
@@ -20,7 +26,7 @@ import pybullet as p
 
 from megapick.errors import MegapickError
 from megapick.model.block_mesh import hull_files, mesh_file
-from megapick.model.catalog import BlockClass
+from megapick.model.catalog import SHELL, BlockClass, ConvexPiece
 
 logger = logging.getLogger(__name__)
 
@@ -60,6 +66,7 @@ def spawn_block(
     color: Sequence[float] | None = None,
     friction: float = 0.8,
     friction_anchor: bool = False,
+    stud_fit: bool = True,
 ) -> int:
     """Create a block as a pybullet multibody.
 
@@ -71,6 +78,13 @@ def spawn_block(
         color: RGBA (0..1); None: the class's default colour.
         friction: lateral friction coefficient.
         friction_anchor: turn on pybullet's friction anchor (static-friction contacts kept where they started).
+        stud_fit: True: the catalog's collision pieces (walls, cross walls, top, studs), so that the
+            studs of the brick below go into this brick's underside and the bricks interlock. False: the
+            model without stud fit, used to show what the fit does: the same pieces without the studs
+            and the cross walls, the underside closed by one box over the footprint (a plain brick is a
+            solid box X x Y x body height, origin at the bottom centre), so bricks stack flat on each
+            other (one body height apart) and only friction holds them. The visual mesh and the mass
+            properties are the same either way.
 
     Returns:
         the pybullet body id.
@@ -87,8 +101,7 @@ def spawn_block(
     if len(rgba) != 4 or not all(0.0 <= c <= 1.0 for c in rgba):
         raise MegapickError(f"block colour must be RGBA in 0..1, got {color!r}")
 
-    pieces = cls.collision_pieces
-    files = hull_files(cls)
+    pieces, files = _shape_pieces(cls, stud_fit)
     types, radii, half, lengths, names, frame_pos, frame_orn = [], [], [], [], [], [], []
     for piece, path in zip(pieces, files, strict=True):
         if piece.kind == "box":
@@ -149,6 +162,23 @@ def spawn_block(
     )
     logger.debug("spawned %s as body %d at %s", cls.name, body, pos)
     return body
+
+
+def _shape_pieces(cls: BlockClass, stud_fit: bool) -> tuple[list[ConvexPiece], list]:
+    """The collision pieces of a block body and their hull files (None for boxes and cylinders)."""
+    pieces, files = list(cls.collision_pieces), list(hull_files(cls))
+    if stud_fit:
+        return pieces, files
+    drop = {id(w) for w in cls.cross_walls}
+    kept = [(pc, f) for pc, f in zip(pieces, files, strict=True) if pc.kind != "cylinder" and id(pc) not in drop]
+    # close the cavity: a box over the whole footprint up to the lowest point of the top's underside
+    X, Y, _ = cls.size
+    height = float(cls.top_profile()[:, 1].min()) - SHELL
+    pose = np.eye(4)
+    pose[2, 3] = height / 2
+    pose.setflags(write=False)
+    kept.append((ConvexPiece("box", pose, (X, Y, height), None), None))
+    return [pc for pc, _ in kept], [f for _, f in kept]
 
 
 def _check_rotation(rotation: np.ndarray) -> bool:

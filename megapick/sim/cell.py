@@ -12,7 +12,7 @@ import logging
 import math
 import os
 import time as _time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -24,7 +24,7 @@ from megapick.errors import AssetError, MegapickError
 from megapick.model import workcell
 from megapick.model.catalog import CATALOG
 from megapick.model.scenario import BlockPlacement, Scenario
-from megapick.sim.block_bodies import spawn_block
+from megapick.sim.block_bodies import reset_block_pose, spawn_block
 from megapick.sim.camera import (
     CameraSpec,
     Frame,
@@ -104,6 +104,9 @@ class Cell:
         camera: the RGB-D camera's spec (default: the ZED2 at the reference pose, table region).
         seed: seed of the camera noise.
         friction_anchors: friction anchors on the pads and blocks (see ``FRICTION_ANCHORS``).
+        stud_fit: the stud fit of every block of the cell (``spawn_block``'s ``stud_fit``): True, stacked
+            bricks interlock (studs in the hollow undersides); False, the model without stud fit, bricks
+            rest flat on each other held by friction only (to show what the fit does, docs/physics.md).
 
     Attributes:
         client: pybullet physics client id.
@@ -125,6 +128,7 @@ class Cell:
         camera: CameraSpec | None = None,
         seed: int = 0,
         friction_anchors: bool = FRICTION_ANCHORS,
+        stud_fit: bool = True,
     ) -> None:
         if not 0 < time_step <= 0.01:
             raise MegapickError(f"time_step must be in (0, 0.01] s, got {time_step}")
@@ -144,6 +148,7 @@ class Cell:
         self.time_step = float(time_step)
         self.sim_time = 0.0
         self.friction_anchors = bool(friction_anchors)
+        self.stud_fit = bool(stud_fit)
         self.rng = np.random.default_rng(seed)
         c = self.client
         # the EGL plugin only sees visual shapes created after it loads: attach it first
@@ -206,6 +211,7 @@ class Cell:
         settle_steps: int = 300,
         camera: CameraSpec | None = None,
         friction_anchors: bool = FRICTION_ANCHORS,
+        stud_fit: bool = True,
     ) -> Cell:
         """A cell with the scenario's camera and its blocks (``scenario.layout(seed)``), settled.
 
@@ -216,6 +222,7 @@ class Cell:
             settle_steps: steps to let the blocks come to rest (at most; stops early when all rest).
             camera: a camera spec to use instead of ``scenario.camera``.
             friction_anchors: see ``Cell``.
+            stud_fit: see ``Cell``.
         """
         seed = scenario.seed if seed is None else int(seed)
         cell = cls(
@@ -223,6 +230,7 @@ class Cell:
             camera=scenario.camera if camera is None else camera,
             seed=seed,
             friction_anchors=friction_anchors,
+            stud_fit=stud_fit,
         )
         try:
             for placement in scenario.layout(seed):
@@ -258,7 +266,10 @@ class Cell:
         )
 
     def add_block(self, placement: BlockPlacement) -> int:
-        """Spawn a block from a ``BlockPlacement`` (id, cls, position, rotation, color); returns its body id."""
+        """Spawn a block from a ``BlockPlacement`` (id, cls, position, rotation, color); returns its body id.
+
+        The block gets the cell's ``stud_fit``.
+        """
         if placement.id in self.blocks:
             raise MegapickError(f"a block with id {placement.id!r} is already in the cell")
         if placement.cls not in CATALOG:
@@ -272,7 +283,14 @@ class Cell:
             )
         color = tuple(placement.color) if placement.color is not None else (0.8, 0.2, 0.2, 1.0)
         body = spawn_block(
-            self.client, cls, pos, R, color=color, friction=BLOCK_FRICTION, friction_anchor=self.friction_anchors
+            self.client,
+            cls,
+            pos,
+            R,
+            color=color,
+            friction=BLOCK_FRICTION,
+            friction_anchor=self.friction_anchors,
+            stud_fit=self.stud_fit,
         )
         self.blocks[placement.id] = CellBlock(placement.id, cls.name, body, placement)
         return body
@@ -422,6 +440,152 @@ class Cell:
             if i >= min_steps and i % 12 == 0 and self._blocks_at_rest():
                 return i
         return int(max_steps)
+
+    def jolt(
+        self,
+        velocity: Sequence[float] | np.ndarray,
+        bodies: Sequence[int] | None = None,
+        settle_s: float = 1.0,
+        on_step: Callable[[Cell], None] | None = None,
+    ) -> int:
+        """A sideways jolt of the table: its velocity changes by ``velocity`` at once, then the cell runs on.
+
+        The table is static in pybullet, so the jolt is modelled in the table's frame: a sudden change
+        ``v`` of the table's velocity is, seen from the table (an inertial frame again once the change
+        is over), every body resting on it getting ``-v`` at that instant, its angular velocity kept.
+        The bodies then slide and are stopped by friction, contacts and, for stacked bricks, the stud
+        fit; the cell steps ``settle_s`` seconds with :meth:`step` (``sim_time`` advances). The arm is
+        not jolted (its mount is taken to move with the table: the simulation's world frame is the
+        table's) and keeps its last command; by default a block held in the fingers is jolted too
+        (leave it out of ``bodies`` to have it move with the arm). A body fixed to the table (mass 0,
+        e.g. a course on a baseplate) moves with it and is never jolted.
+
+        Args:
+            velocity: the table's velocity change, world frame, (3,) or (2,) (x, y; z = 0), m/s.
+            bodies: the pybullet bodies that get ``-velocity`` (default: every block of the cell but
+                those of mass 0, which are fixed to the table and move with it); not the static boxes,
+                the robot or a body of mass 0.
+            settle_s: seconds to simulate after the jolt (>= 0).
+            on_step: called with the cell after every step (e.g. a video recorder's ``on_step``).
+
+        Returns:
+            the number of steps taken.
+
+        Raises:
+            MegapickError: a velocity that is not a finite (2,) or (3,) vector, a bad ``settle_s``, or a
+                body that is not a loose body of this cell (each names the value).
+        """
+        v = self._vector(velocity, "jolt velocity")
+        steps = self._steps(settle_s, "jolt settle_s")
+        targets = self._loose_bodies(bodies, "jolt")
+        c = self.client
+        for body in targets:
+            lin, ang = p.getBaseVelocity(body, physicsClientId=c)
+            p.resetBaseVelocity(body, (np.asarray(lin) - v).tolist(), list(ang), physicsClientId=c)
+        log.debug("jolt of %s m/s on bodies %s, %d steps", v.tolist(), targets, steps)
+        for _ in range(steps):
+            self.step()
+            if on_step is not None:
+                on_step(self)
+        return steps
+
+    def block_friction(self, block_id: str) -> float:
+        """A block's lateral friction coefficient."""
+        return float(p.getDynamicsInfo(self._block(block_id).body, -1, physicsClientId=self.client)[1])
+
+    def set_block_friction(self, block_id: str, friction: float) -> None:
+        """Set a block's lateral friction coefficient (0: it slides out of any grasp; a fault injected into a run)."""
+        p.changeDynamics(self._block(block_id).body, -1, lateralFriction=float(friction), physicsClientId=self.client)
+
+    def shift_block(self, block_id: str, offset: Sequence[float] | np.ndarray) -> None:
+        """Move a block by ``offset`` ((2,) or (3,), world, m) at once, its orientation kept and at rest: a block
+        pushed aside (a fault injected into a run)."""
+        pos, R = self.block_pose(block_id)
+        d = np.zeros(3)
+        d[: len(offset)] = np.asarray(offset, dtype=float)
+        reset_block_pose(self.client, self._block(block_id).body, pos + d, R)
+
+    def push(
+        self,
+        body: int,
+        force: Sequence[float] | np.ndarray,
+        duration: float,
+        on_step: Callable[[Cell], None] | None = None,
+    ) -> int:
+        """Push a body with a steady external force at its centre of mass for ``duration`` seconds.
+
+        pybullet clears external forces after every step, so the force is applied again before each one
+        (world frame, at the centre of mass: no torque of its own).
+
+        Args:
+            body: a loose pybullet body of this cell (a block, or a body spawned into ``client``).
+            force: world-frame force, (3,) or (2,) (x, y; z = 0), N.
+            duration: seconds to push (>= 0), rounded to whole steps.
+            on_step: called with the cell after every step.
+
+        Returns:
+            the number of steps taken.
+
+        Raises:
+            MegapickError: a force that is not a finite (2,) or (3,) vector, a bad duration, or a body that
+                is not a loose body of this cell.
+        """
+        f = self._vector(force, "push force").tolist()
+        steps = self._steps(duration, "push duration")
+        (target,) = self._loose_bodies([body], "push")
+        c = self.client
+        for _ in range(steps):
+            com, _ = p.getBasePositionAndOrientation(target, physicsClientId=c)
+            p.applyExternalForce(target, -1, f, list(com), p.WORLD_FRAME, physicsClientId=c)
+            self.step()
+            if on_step is not None:
+                on_step(self)
+        return steps
+
+    @staticmethod
+    def _vector(value: Any, name: str) -> np.ndarray:
+        """A finite world-frame vector (3,) from (3,) or (2,) (z = 0)."""
+        try:
+            a = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise MegapickError(f"{name} must be a finite (3,) or (2,) vector, got {value!r}") from None
+        if a.shape not in ((2,), (3,)) or not np.all(np.isfinite(a)):
+            raise MegapickError(f"{name} must be a finite (3,) or (2,) vector, got {value!r}")
+        return np.r_[a, 0.0] if a.shape == (2,) else a
+
+    def _steps(self, seconds: Any, name: str) -> int:
+        try:
+            t = float(seconds)
+        except (TypeError, ValueError):
+            raise MegapickError(f"{name} must be a number of seconds >= 0, got {seconds!r}") from None
+        if not math.isfinite(t) or t < 0:
+            raise MegapickError(f"{name} must be a finite number of seconds >= 0, got {seconds!r}")
+        return int(round(t / self.time_step))
+
+    def _loose_bodies(self, bodies: Sequence[int] | None, name: str) -> list[int]:
+        """Body ids that a jolt or a push may move: default every block that is not fixed (mass 0).
+
+        A body of mass 0 is fixed to the world, i.e. to the table (pybullet would move it kinematically
+        at a velocity set on it), so it is left out of the default and refused when named, as are the
+        static boxes and the robot.
+        """
+        c = self.client
+        if bodies is None:
+            return [b.body for b in self.blocks.values() if p.getDynamicsInfo(b.body, -1, physicsClientId=c)[0] > 0]
+        if isinstance(bodies, (str, bytes)) or not isinstance(bodies, Sequence | np.ndarray):
+            raise MegapickError(f"{name}: bodies must be a sequence of pybullet body ids, got {bodies!r}")
+        present = {p.getBodyUniqueId(i, physicsClientId=c) for i in range(p.getNumBodies(physicsClientId=c))}
+        fixed = {*self.statics.values(), self.robot}
+        out = []
+        for b in bodies:
+            if isinstance(b, bool) or not isinstance(b, int | np.integer) or int(b) not in present:
+                raise MegapickError(f"{name}: {b!r} is not a pybullet body of this cell")
+            if int(b) in fixed:
+                raise MegapickError(f"{name}: body {b!r} is a static box or the robot, not a loose body")
+            if p.getDynamicsInfo(int(b), -1, physicsClientId=c)[0] <= 0:
+                raise MegapickError(f"{name}: body {b!r} has mass 0 (fixed to the table), not a loose body")
+            out.append(int(b))
+        return out
 
     def _blocks_at_rest(self) -> bool:
         for blk in self.blocks.values():
