@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 from megapick.errors import ScenarioError
@@ -65,7 +66,8 @@ class Node:
         allowed = (*required, *optional)
         for k in self.data:
             if not isinstance(k, str) or k not in allowed:
-                raise self.err(str(k), k, f"unknown key; allowed here: {', '.join(allowed)}")
+                name = k if isinstance(k, str) and k.strip() else repr(k)  # an empty or blank key, quoted
+                raise self.err(name, k, f"unknown key; allowed here: {', '.join(allowed)}")
         for k in required:
             if k not in self.data:
                 raise self.err(k, None, "missing required key")
@@ -85,13 +87,15 @@ class Node:
             return None
         return Node(v, join_path(self.path, key), self.source)
 
-    def items(self, key: str) -> list[Node]:
-        """The mappings of the list under ``key`` (absent or null: none)."""
+    def items(self, key: str, most: int | None = None) -> list[Node]:
+        """The mappings of the list under ``key`` (absent or null: none), at most ``most`` of them."""
         v = self.data.get(key, [])
         if v is None:
             v = []
         if not isinstance(v, list):
             raise self.err(key, v, f"expected a list, got {type_name(v)}")
+        if most is not None and len(v) > most:
+            raise self.err(key, f"a list of {len(v)}", f"at most {most} entries")
         p = join_path(self.path, key)
         return [Node(item, f"{p}[{i}]", self.source) for i, item in enumerate(v)]
 
@@ -101,6 +105,17 @@ class Node:
         if not isinstance(v, str):
             raise self.err(key, v, f"expected a string, got {type_name(v)}")
         return v
+
+    def header(self, kind: str, version: int) -> str:
+        """The ``version`` (must be ``version``) and ``name`` (default: the file's stem, else ``kind``) of a
+        scenario or design file; returns the name."""
+        v = self.int("version", version)
+        if v != version:
+            raise self.err("version", v, f"unsupported {kind} version; this megapick reads {version}")
+        name = self.str("name", Path(self.source).stem if self.source != "<dict>" else kind)
+        if not name.strip():
+            raise self.err("name", name, "must not be empty")
+        return name
 
     def bool(self, key: str, default: bool) -> bool:
         """A true/false field."""
@@ -158,7 +173,10 @@ def check_float(
     """``v`` as a finite float in [``lo``, ``hi``], or in (``lo``, ``hi``] with ``lo_open``."""
     if not is_number(v):
         raise ScenarioError(source, path, v, f"expected a number, got {type_name(v)}")
-    f = float(v)  # type: ignore[arg-type]
+    try:
+        f = float(v)  # type: ignore[arg-type]
+    except OverflowError:  # an integer beyond every float
+        f = math.inf
     if not math.isfinite(f):
         raise ScenarioError(source, path, v, "must be a finite number")
     if lo is not None and (f <= lo if lo_open else f < lo):
