@@ -24,6 +24,7 @@ from megapick.model.geometry import yaw_error, yaw_of
 from megapick.run.traces import TraceRecorder
 from megapick.sim.cell import Cell
 from planning.robot import RobotModel
+from planning.timing import Limits, stop
 from planning.trajectory import Trajectory
 
 log = logging.getLogger(__name__)
@@ -41,6 +42,7 @@ class StepStatus(Enum):
     MISPLACED = "misplaced"
     GRIPPER_TIMEOUT = "gripper_timeout"
     TRACKING = "tracking"
+    STOPPED = "stopped"  # a watch saw a fault during the motion; the arm was stopped (Ruckig)
 
 
 @dataclass(frozen=True)
@@ -112,6 +114,8 @@ class Executor:
         config: executor settings.
         recorder: trace recorder (a new one if ``None``).
         on_step: called after every simulation step with the cell (for video frames).
+        stop_limits: the limits of a stop (``planning.timing.stop``) when a watch interrupts a motion; None:
+            the arm holds where it is at once.
     """
 
     def __init__(
@@ -121,8 +125,10 @@ class Executor:
         config: ExecutorConfig | None = None,
         recorder: TraceRecorder | None = None,
         on_step: Callable[[Cell], None] | None = None,
+        stop_limits: Limits | None = None,
     ) -> None:
         self.cell = cell
+        self.stop_limits = stop_limits
         self.robot = robot
         self.config = config or ExecutorConfig()
         self.recorder = recorder if recorder is not None else TraceRecorder()
@@ -189,14 +195,18 @@ class Executor:
         zero = np.zeros(len(q))
         return sum(self._step(q, zero) for _ in range(n))
 
-    def run(self, trajectory: Trajectory, settle: bool = True) -> StepResult:
+    def run(
+        self, trajectory: Trajectory, settle: bool = True, watch: Callable[[float], str | None] | None = None
+    ) -> StepResult:
         """Track ``trajectory`` from its start, then (``settle``) hold still at its end for ``config.settle_time``.
 
         With ``settle=False`` the trajectory ends in motion and the next one continues it without a stop.
+        ``watch(t)`` (``t`` the time into the trajectory, s) is asked every 8 steps; a reason it returns stops
+        the arm from its current state with a jerk-limited stop (:meth:`stop`).
 
         Returns:
-            OK with the simulated duration and collisions, or TRACKING when the worst joint error
-            exceeded ``config.tracking_tolerance``.
+            OK with the simulated duration and collisions, TRACKING when the worst joint error exceeded
+            ``config.tracking_tolerance``, or STOPPED with the watch's reason.
         """
         dt = self.cell.time_step
         t_start = self.cell.sim_time
@@ -208,6 +218,13 @@ class Executor:
             collisions += self._step(q, qd)
             if i % 8 == 0 or i == n:
                 worst = max(worst, float(np.max(np.abs(self.cell.arm_state()[0] - q))))
+                why = watch(i * dt) if watch is not None else None
+                if why is not None:
+                    stopped = self.stop(why)
+                    dur = self.cell.sim_time - t_start
+                    return StepResult(
+                        StepStatus.STOPPED, dur, collisions + stopped.collisions, stopped.reason, stopped.details
+                    )
         q_end = trajectory.sample(trajectory.duration)[0]
         if settle:
             collisions += self.hold(self.config.settle_time, q_end)
@@ -218,6 +235,26 @@ class Executor:
                 StepStatus.TRACKING, dur, collisions, f"joint tracking error {worst:.3f} rad", {"tracking_error": worst}
             )
         return StepResult(StepStatus.OK, dur, collisions, details={"tracking_error": worst})
+
+    def stop(self, why: str) -> StepResult:
+        """Bring the arm to rest from its current state, jerk-limited within ``stop_limits`` (Ruckig), and hold it."""
+        q, qd = self.cell.arm_state()
+        q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
+        t0 = self.cell.sim_time
+        res = stop(q, qd, self.stop_limits) if self.stop_limits is not None else None
+        if res is not None and res.ok and res.trajectory is not None:
+            collisions = self.run(res.trajectory).collisions  # tracked, then held for the settle time
+            how = f"the arm stopped in {res.duration:.2f} s (Ruckig, from {float(np.max(np.abs(qd))):.2f} rad/s)"
+        else:
+            collisions = self.hold(self.config.settle_time, q)
+            how = "the arm held where it was" + (f" (no stop trajectory: {res.reason})" if res is not None else "")
+        return StepResult(
+            StepStatus.STOPPED,
+            self.cell.sim_time - t0,
+            collisions,
+            f"{why}; {how}",
+            {"stop_s": self.cell.sim_time - t0},
+        )
 
     # --- gripper --------------------------------------------------------------------------------
     def _wait_gripper(self) -> tuple[float, int, bool]:
@@ -340,15 +377,23 @@ class Executor:
         )
 
     def verify_placed(
-        self, block_id: str, target: np.ndarray, target_yaw: float, symmetry: float, position_tol: float, yaw_tol: float
+        self,
+        block_id: str,
+        target: np.ndarray,
+        target_yaw: float,
+        symmetry: float,
+        position_tol: float,
+        yaw_tol: float,
+        z_tol: float = 0.01,
     ) -> tuple[StepResult, Placement]:
-        """After release: the block lies at its target within tolerance (and upright)."""
+        """After release: the block lies at its target within tolerance (and upright); ``z_tol`` bounds the
+        height error (a brick of a construction not seated on the studs below stands higher)."""
         m = self.measure_placement(block_id, target, target_yaw, symmetry)
         _, R = self.cell.block_pose(block_id)
         d = {"position_error": m.position_error, "yaw_error": m.yaw_error, "z_error": m.z_error}
         if R[2, 2] < math.cos(math.radians(10)):
             return StepResult(StepStatus.MISPLACED, reason="block is not upright at the target", details=d), m
-        if m.position_error > position_tol or m.yaw_error > yaw_tol or abs(m.z_error) > 0.01:
+        if m.position_error > position_tol or m.yaw_error > yaw_tol or abs(m.z_error) > z_tol:
             return (
                 StepResult(
                     StepStatus.MISPLACED,

@@ -1,0 +1,68 @@
+"""Injected faults end to end in physics: the loop meets them as it would meet the real event and recovers."""
+
+from __future__ import annotations
+
+import pytest
+
+from megapick.model.scenario import parse_scenario
+from megapick.run.pipeline import PipelineConfig, run_scenario
+
+BLOCK = {"class": "X1-Y2-Z2", "id": "b", "pose": {"x": 0.22, "y": 0.6, "yaw": 0.3}}
+NEAR = {"class": "X1-Y2-Z2", "id": "b", "pose": {"x": 0.62, "y": 0.5, "yaw": 0.3}}  # its transfer stays over the table
+
+
+def _scenario(name: str, faults: list[dict], block: dict = BLOCK):
+    data = {"version": 1, "name": name, "seed": 0, "perception": "oracle", "blocks": [block], "faults": faults}
+    return parse_scenario(data, source=f"<test {name}>")
+
+
+@pytest.mark.slow
+def test_a_block_that_slips_out_mid_transfer_stops_the_arm_and_is_picked_again():
+    rec = run_scenario(_scenario("slip", [{"kind": "slip"}], NEAR))
+    (fault,) = rec.extras["faults"]
+    assert fault["kind"] == "slip" and fault["block"] == "b"
+    assert "slipped out" in fault["response"] and "Ruckig" in fault["response"]
+    b = rec.block("b")
+    assert fault["recovered"] and b.success and b.retries >= 1, b.failure
+    assert b.placement_error_m <= parse_scenario({"random": {"count": 1}}, source="t").tolerances.position
+
+
+@pytest.mark.slow
+def test_a_block_that_slips_off_the_table_is_reported_so():
+    rec = run_scenario(_scenario("slip-off", [{"kind": "slip"}]))
+    b = rec.block("b")
+    assert not b.success and "fell off the table" in b.failure
+    assert not rec.extras["faults"][0]["recovered"]
+
+
+@pytest.mark.slow
+def test_without_a_retry_the_slipped_block_fails_with_the_reason():
+    rec = run_scenario(_scenario("slip-no-retry", [{"kind": "slip"}], NEAR), config=PipelineConfig(max_retries=0))
+    assert not rec.block("b").success
+    assert "slipped out" in rec.block("b").failure
+    assert not rec.extras["faults"][0]["recovered"]
+
+
+@pytest.mark.slow
+def test_a_lost_frame_and_a_missed_detection_are_looked_past():
+    rec = run_scenario(_scenario("frames", [{"kind": "drop_frame"}, {"kind": "miss_detection"}]))
+    kinds = [f["kind"] for f in rec.extras["faults"]]
+    assert kinds == ["drop_frame", "miss_detection"]
+    assert all(f["recovered"] for f in rec.extras["faults"]) and rec.block("b").success
+
+
+@pytest.mark.slow
+def test_without_looking_again_a_lost_frame_ends_the_run_with_the_block_unmoved():
+    rec = run_scenario(_scenario("frames-no-look", [{"kind": "drop_frame"}]), config=PipelineConfig(look_again=0))
+    b = rec.block("b")
+    assert not b.success and b.failure  # accounted for, with a reason
+    assert not rec.extras["faults"][0]["recovered"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("fault", [{"kind": "nudge", "distance": [0.015, 0.02]}, {"kind": "weak_grasp"}])
+def test_a_pushed_block_and_a_weak_grasp_are_recovered_by_retries(fault):
+    rec = run_scenario(_scenario(fault["kind"], [fault]))
+    (f,) = rec.extras["faults"]
+    assert f["kind"] == fault["kind"] and f["detail"]
+    assert rec.block("b").success and f["recovered"], (rec.block("b").failure, f)
