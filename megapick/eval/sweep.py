@@ -7,7 +7,8 @@ interrupted sweep keeps every finished job; a rerun with the same ``OUT`` skips 
 job that raises is recorded as crashed (one failed row per block, the error as the reason)
 instead of stopping the sweep; a job that kills its worker process is retried once on its own
 and then recorded as crashed. Ctrl-C (``KeyboardInterrupt``) stops the sweep and keeps what
-finished; the interrupted jobs run again on resume.
+finished; the interrupted jobs run again on resume. The same jobs run as Ray tasks with
+``SweepConfig.backend = "ray"`` (:mod:`megapick.eval.ray_pool`), on a cluster or a local Ray instance.
 
 The job runner is injectable: ``SweepConfig.job`` names a function ``"module:function"`` taking a
 :class:`Job` and returning a ``RunRecord`` (or a ``kpis.json`` dict), so tests and other tools can
@@ -67,6 +68,8 @@ RESULT_COLUMNS: tuple[str, ...] = (
     "stack_level",
     "start_resting",
     "regrasps",
+    "brick",
+    "spare",
     "run_success",
     "run_sim_time_s",
     "run_wall_time_s",
@@ -75,8 +78,21 @@ RESULT_COLUMNS: tuple[str, ...] = (
     "job_rows",
     "job_wall_s",
 )
+#: Columns measured in wall-clock time (or holding such a figure): the only ones that may differ between two
+#: runs of the same job.
+WALL_COLUMNS = frozenset(
+    {
+        "kpi_1_1_detection_s",
+        "kpi_1_2_move_s",
+        "kpi_1_2_planning_s",
+        "kpi_2_1_total_s",
+        "planning_time_s",
+        "run_wall_time_s",
+        "job_wall_s",
+    }
+)
 _INT_COLUMNS = {"seed", "collisions", "retries", "stack_level", "regrasps", "job_rows"}
-_BOOL_COLUMNS = {"success", "run_success"}
+_BOOL_COLUMNS = {"success", "run_success", "spare"}
 _STR_COLUMNS = {
     "scenario",
     "planner",
@@ -86,6 +102,7 @@ _STR_COLUMNS = {
     "detected_class",
     "failure",
     "start_resting",
+    "brick",
     "job",
     "job_status",
 }
@@ -105,6 +122,7 @@ SUMMARY_KPIS: tuple[tuple[str, str, float, str, bool], ...] = (
     ("regrasps", "regrasps", 1.0, "", False),
 )
 DEFAULT_JOB = "megapick.eval.sweep:run_job"
+BACKENDS = ("local", "ray")
 
 
 @dataclass(frozen=True)
@@ -172,6 +190,8 @@ class SweepConfig:
         job: the job runner, ``"module:function"`` (or a module-level callable) ``Job -> RunRecord | dict``.
         plots: write the comparison plots.
         rerun_crashed: on resume, run the jobs recorded as crashed again (their old rows are removed).
+        backend: ``"local"`` (this machine's process pool) or ``"ray"`` (Ray tasks: :mod:`megapick.eval.ray_pool`).
+        address: the Ray cluster's address (``backend="ray"`` only); None: a local Ray instance of ``workers`` CPUs.
     """
 
     scenarios: tuple[str, ...]
@@ -183,6 +203,8 @@ class SweepConfig:
     job: str | Callable[[Job], Any] = DEFAULT_JOB
     plots: bool = True
     rerun_crashed: bool = False
+    backend: str = "local"
+    address: str | None = None
 
     def __post_init__(self) -> None:
         if not self.scenarios or not self.planners or not self.seeds:
@@ -192,6 +214,12 @@ class SweepConfig:
             )
         if self.workers < 0:
             raise MegapickError(f"workers must be >= 0, got {self.workers}")
+        if self.backend not in BACKENDS:
+            raise MegapickError(f"unknown backend {self.backend!r}; known: {', '.join(BACKENDS)}")
+        if self.address is not None and self.backend != "ray":
+            raise MegapickError(f"an address ({self.address!r}) is for the Ray backend only (backend 'ray')")
+        if self.backend == "ray" and self.workers == 0:
+            raise MegapickError("workers 0 runs the jobs in this process; the Ray backend needs workers >= 1")
         dup = sorted({p for p in self.planners if list(self.planners).count(p) > 1})
         if dup:
             raise MegapickError(f"planners given twice: {dup}")
@@ -483,7 +511,11 @@ class Sweep:
 
         status = SweepStatus.COMPLETE
         try:
-            if self.config.workers == 0:
+            if self.config.backend == "ray":
+                from megapick.eval.ray_pool import run_on_ray
+
+                run_on_ray(todo, self.config.job, record, workers=self.config.workers, address=self.config.address)
+            elif self.config.workers == 0:
                 for job in todo:
                     res = execute_job(job, self.config.job)
                     if res.status is JobStatus.INTERRUPTED:
@@ -588,12 +620,18 @@ def _stats(values: Sequence[float]) -> tuple[float, float, float, int]:
     return float(np.median(a)), float(np.percentile(a, 95)), float(np.max(a)), len(a)
 
 
+def building(rows: Sequence[Mapping[str, Any]]) -> list[Mapping[str, Any]]:
+    """The rows of the blocks a run had to move: a construction's spare blocks (``spare``) are left out."""
+    return [r for r in rows if r.get("spare") is not True]
+
+
 def summarize(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
     """Per (scenario, planner) figures: success rates and median / p95 / worst of each KPI.
 
     Time and error KPIs are taken over placed blocks; detection, collisions and retries over all blocks.
     A ``scenario`` of ``"all"`` aggregates every scenario when there are several.
     """
+    rows = building(rows)
     groups: dict[tuple[str, str], list[Mapping[str, Any]]] = defaultdict(list)
     for r in rows:
         groups[(str(r["scenario"]), str(r["planner"]))].append(r)
@@ -640,6 +678,7 @@ def _f(v: float, scale: float = 1.0, digits: int = 3) -> str:
 
 def write_summary(rows: Sequence[Mapping[str, Any]], path: Path, plots: bool = True) -> Path:
     """``summary.md``: success rates per scenario and planner, then per scenario a KPI table (median / p95)."""
+    rows = building(rows)
     stats = summarize(rows)
     lines = [
         "# Planner comparison",
@@ -705,6 +744,8 @@ def write_plots(rows: Sequence[Mapping[str, Any]], out: Path) -> dict[str, Path]
     """``compare_kpis.png`` (box plots of KPI 1-2, KPI 2-1 and placement error per planner) and
     ``compare_success.png`` (block success rate per planner and scenario)."""
     from matplotlib.figure import Figure
+
+    rows = building(rows)
 
     planners = list(dict.fromkeys(str(r["planner"]) for r in rows))
     scenarios = list(dict.fromkeys(str(r["scenario"]) for r in rows))

@@ -34,6 +34,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--no-plots", action="store_true", help="skip the comparison plots")
     parser.add_argument("--rerun-crashed", action="store_true", help="on resume, run the crashed jobs again")
+    parser.add_argument(
+        "--backend",
+        default="local",
+        choices=("local", "ray"),
+        help="local: this machine's process pool (default); ray: Ray tasks, on --address or a local Ray instance",
+    )
+    parser.add_argument(
+        "--address",
+        default=None,
+        metavar="ADDR",
+        help="the Ray cluster to run on (ray://HEAD:10001 or HEAD:6379); default: a local Ray instance of --workers "
+        "CPUs. Every node needs megapick and the same paths to the scenarios and --out",
+    )
     parser.add_argument("--job", default=None, metavar="MODULE:FUNC", help=argparse.SUPPRESS)  # testing hook
 
 
@@ -95,12 +108,19 @@ def run(args: argparse.Namespace) -> int:
         job=args.job or DEFAULT_JOB,
         plots=not args.no_plots,
         rerun_crashed=args.rerun_crashed,
+        backend=args.backend,
+        address=args.address,
     )
     sweep = Sweep(config)
     total = len(sweep.jobs())
     console.print(
         f"{len(config.scenarios)} scenario(s) x {len(planners)} planner(s) x {len(seeds)} seed(s) = {total} runs, "
-        f"{args.workers} worker(s) -> {args.out}"
+        + (
+            f"{args.workers} worker(s)"
+            if args.backend == "local"
+            else f"Ray ({args.address or f'local, {args.workers} CPUs'})"
+        )
+        + f" -> {args.out}"
     )
     with progress() as bar:
         task = bar.add_task("runs", total=None)
