@@ -376,6 +376,37 @@ def plot_timeline(run: RunRecord, traces: RunTraces | None, path: Path) -> Path:
 
 
 # --- markdown ------------------------------------------------------------------------------------
+def _construction_lines(run: RunRecord) -> list[str]:
+    """The construction's section: the design beside what was built, and every brick's pose error."""
+    c = run.construction
+    if c is None:
+        return []
+    lines = [
+        f"## Construction: {_md_cell(str(c['design']))}",
+        "",
+        f"{c['bricks_placed']} of {c['bricks_total']} bricks placed; "
+        f"{'standing' if c['standing'] else 'NOT standing'} after {_fmt(c['stand_time_s'], 1)} s; "
+        f"{'standing' if c['standing_after_jolt'] else 'NOT standing'} after a {_fmt(c['jolt_speed_m_s'], 2)} m/s "
+        f"jolt of the table (the structure slid {_fmt(c['jolt_slide_m'], 1, 1000)} mm as a whole); "
+        f"build order planned in {_fmt(c['build_order_s'], 3)} s.",
+        "",
+    ]
+    if c.get("picture"):
+        lines += [f"![design and built structure]({c['picture']})", ""]
+    lines += [
+        "| brick | class | level | block | error (mm) | yaw (deg) | height (mm) | after the jolt (mm) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in c["bricks"]:
+        jolt = r.get("after_jolt") or {}
+        lines.append(
+            f"| {r['id']} | {r['class']} | {r['level']} | {_md_cell(str(r['block'] or '-'))} "
+            f"| {_fmt(r['position_error_m'], 2, 1000)} | {_fmt(r['yaw_error_rad'], 2, 180 / math.pi)} "
+            f"| {_fmt(r['z_error_m'], 2, 1000)} | {_fmt(jolt.get('position_error_m'), 2, 1000)} |"
+        )
+    return lines + [""]
+
+
 def _summary_lines(run: RunRecord) -> list[str]:
     ok = [b for b in run.blocks if b.success]
     cycle = float(sum(_finite([b.kpi_2_1_total_s for b in run.blocks])))
@@ -485,7 +516,7 @@ def write_report(run: RunRecord, traces: RunTraces | None, out_dir: str | Path) 
         plots["sigma"] = plot_sigma(traces, out / "sigma.png")
     if run.blocks:
         plots["timeline"] = plot_timeline(run, traces, out / "timeline.png")
-    lines = _summary_lines(run) + [""] + _block_lines(run) + ["", "## Plots", ""]
+    lines = _summary_lines(run) + [""] + _construction_lines(run) + _block_lines(run) + ["", "## Plots", ""]
     captions = {
         "timeline": "Per-block timeline (perception, planning, motion phases)",
         "joints": "Joint positions and speeds against their limits",

@@ -76,6 +76,8 @@ BLOCK_EXTRAS: tuple[str, ...] = (
     "final_position",
     "final_yaw",
     "phases",
+    "brick",
+    "spare",
 )
 
 _RUN_TYPES: dict[str, tuple[type, ...]] = {
@@ -166,6 +168,8 @@ class BlockRecord:
             new grasp).
         steps: every carry of the block in order, as text (``side_x_pos -> side_y_pos at a free spot (x, y):
             measured side_y_pos``, ``side_y_pos -> upright at the target``).
+        brick: the id of the construction's brick the block built, or None.
+        spare: a spare block of a construction, which the design did not need (not counted in ``blocks_total``).
     """
 
     id: str
@@ -191,6 +195,8 @@ class BlockRecord:
     start_resting: str = "upright"
     regrasps: int = 0
     steps: list[str] = field(default_factory=list)
+    brick: str | None = None
+    spare: bool = False
 
     def __post_init__(self) -> None:
         self.target_position = _vec(self.target_position)
@@ -251,6 +257,8 @@ class BlockRecord:
             "start_resting": self.start_resting,
             "regrasps": int(self.regrasps),
             "steps": list(self.steps),
+            "brick": self.brick,
+            "spare": bool(self.spare),
         }
 
     @classmethod
@@ -281,6 +289,8 @@ class BlockRecord:
                 start_resting=str(d.get("start_resting") or "upright"),
                 regrasps=int(d.get("regrasps") or 0),
                 steps=[str(x) for x in d.get("steps") or ()],
+                brick=d.get("brick"),
+                spare=bool(d.get("spare", False)),
             )
         except KeyError as exc:
             raise MegapickError(f"block record lacks the key {exc.args[0]!r}: {dict(d)!r}") from exc
@@ -305,6 +315,9 @@ class RunRecord:
         blocks: one record per block of the layout, failed ones included.
         failure: ``None``, or why the run as a whole stopped (e.g. a crash).
         extras: free-form additional facts (planner config, versions, ...), JSON-serialisable.
+        construction: for a scenario that builds a design, the structure against its design (docs/kpis.md:
+            ``design``, ``bricks_placed``, ``standing``, ``standing_after_jolt``, ``holds_under_push``, ``ok``,
+            per-brick pose errors), else None.
     """
 
     scenario: str
@@ -317,6 +330,7 @@ class RunRecord:
     blocks: list[BlockRecord] = field(default_factory=list)
     failure: str | None = None
     extras: dict[str, Any] = field(default_factory=dict)
+    construction: dict[str, Any] | None = None
 
     @property
     def blocks_placed(self) -> int:
@@ -325,8 +339,10 @@ class RunRecord:
 
     @property
     def success(self) -> bool:
-        """Every block of the layout reached its target and the run did not fail."""
-        return self.failure is None and self.blocks_total > 0 and self.blocks_placed == self.blocks_total
+        """Every block of the layout reached its target and the run did not fail; for a construction, also every
+        brick seated and the structure standing, and standing after the jolt (``construction["ok"]``)."""
+        built = self.construction is None or bool(self.construction.get("ok", False))
+        return self.failure is None and self.blocks_total > 0 and self.blocks_placed == self.blocks_total and built
 
     def block(self, block_id: str) -> BlockRecord:
         """The record of ``block_id``; ``MegapickError`` naming the known ids if there is none."""
@@ -349,6 +365,8 @@ class RunRecord:
             "blocks": [b.to_dict() for b in self.blocks],
             "failure": self.failure,
         }
+        if self.construction is not None:
+            d["construction"] = self.construction
         if self.extras:
             d["extras"] = self.extras
         return d
@@ -376,6 +394,7 @@ class RunRecord:
                 blocks=[BlockRecord.from_dict(b) for b in d.get("blocks", [])],
                 failure=d.get("failure"),
                 extras=dict(d.get("extras") or {}),
+                construction=d.get("construction"),
             )
         except KeyError as exc:
             raise MegapickError(f"run record lacks the key {exc.args[0]!r}") from exc

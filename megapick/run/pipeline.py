@@ -21,19 +21,22 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 
 from megapick.errors import MegapickError
 from megapick.model.catalog import CATALOG
 from megapick.model.detected_block import DetectedBlock, resting_from_rotation
+from megapick.model.geometry import rot_z
 from megapick.model.scenario import Scenario
 from megapick.model.workcell import TABLE_TOP_Z
 from megapick.run.detection_boxes import detection_boxes
-from megapick.run.executor import Executor, ExecutorConfig, StepResult
+from megapick.run.executor import Executor, ExecutorConfig, StepResult, StepStatus
+from megapick.run.fault_injector import FaultInjector
 from megapick.run.kpis import BlockRecord, RunRecord
 from megapick.run.perception_step import Perception, SensingResult
 from megapick.run.traces import RunTraces, TraceRecorder
-from megapick.task.grasps import GraspStatus, yaw_symmetry
+from megapick.task.grasps import MAX_OPENING, GraspStatus, yaw_symmetry
 from megapick.task.motion import MotionConfig, MotionPlan, MotionPlanner, MotionStatus
 from megapick.task.stages import GripperAction, Stage
 from megapick.task.task_planner import TargetKind, Task, TaskPlanner, TaskPlannerConfig, obstacles_with_memory
@@ -48,6 +51,12 @@ class PipelineConfig:
 
     Attributes:
         max_retries: retries per block after a failed step (each from a fresh camera frame).
+        look_again: when a frame gives no block to move, this many more frames are taken before the run ends
+            (a frame can be lost, a block can be missing from one).
+        slip_width: during a transfer, fingers that close this much further than they held the block say the
+            block slipped out (m): the arm is stopped (Ruckig), the fingers open and the block is left
+            ``drop_settle_time`` (s) to come to rest before it is looked for again (so is a block that came
+            loose in a pick that failed at it, before the back-off).
         max_tasks: safety bound on the number of tasks in one run (per block in the layout; a block turned
             upright by regrasps takes one task per carry).
         max_regrasps: most put-downs of one block on free spots; a block that would need more is failed (its
@@ -65,11 +74,26 @@ class PipelineConfig:
         back_off_rise: after a pick that failed at the block (the grasp did not close, the block slipped
             on the lift), the fingers open and the tool rises this far straight up before the next frame
             and plan (m): a retry planned from the block itself starts in contact with it and is refused.
+        press_depth: a brick of a construction is carried this far below its seated pose (m): once its
+            underside meets the studs below, the fingers slip on its faces (the press force is bounded by the
+            grip's friction) and press it down onto them.
+        seat_position, seat_yaw, seat_height: a brick counts as seated within these of its design pose (m, rad,
+            m); one that is not is taken again and re-placed (a retry).
+        stand_time: after the build the structure stands this long (s of simulated time) before it is measured.
+        jolt_speed: then the table is jolted sideways, along x and then y, by this sudden change of velocity
+            (m/s), and the structure is measured again.
+        push_force, push_time: last, every brick above the table is pushed along its long side with this force
+            (N) for this long (s), and how far it moved is measured: the stud fit holds it, a brick on flat tops
+            slides from about 0.63 N (brick-on-brick friction 0.64 x 0.1 kg x g).
+        stud_fit: the stud fit of the cell's blocks (``Cell``'s ``stud_fit``); off only to show what it does.
         executor: executor settings.
         motion: motion settings.
     """
 
     max_retries: int = 2
+    look_again: int = 2
+    slip_width: float = 0.005
+    drop_settle_time: float = 0.5
     retry_clearance: float = 0.022
     back_off_rise: float = 0.08
     max_tasks: int = 8
@@ -78,6 +102,15 @@ class PipelineConfig:
     friction_anchors: bool = True
     video_fps: float = 30.0
     video_size: tuple[int, int] = (1280, 720)
+    press_depth: float = 0.001
+    seat_position: float = 0.0015
+    seat_yaw: float = math.radians(2.0)
+    seat_height: float = 0.0015
+    stand_time: float = 2.0
+    jolt_speed: float = 0.1
+    push_force: float = 0.8
+    push_time: float = 0.3
+    stud_fit: bool = True
     executor: ExecutorConfig = field(default_factory=ExecutorConfig)
     motion: MotionConfig = field(default_factory=MotionConfig)
 
@@ -195,7 +228,9 @@ class _Run:
         self.out_dir = out_dir
         self.progress = progress
         self.config = config
-        self.cell = Cell.from_scenario(scenario, seed=self.seed, gui=gui, friction_anchors=config.friction_anchors)
+        self.cell = Cell.from_scenario(
+            scenario, seed=self.seed, gui=gui, friction_anchors=config.friction_anchors, stud_fit=config.stud_fit
+        )
         self.video = None
         try:
             if video:
@@ -224,7 +259,12 @@ class _Run:
             )
             self.recorder = TraceRecorder()
             self.executor = Executor(
-                self.cell, self.motion.robot, config.executor, self.recorder, self.video.on_step if self.video else None
+                self.cell,
+                self.motion.robot,
+                config.executor,
+                self.recorder,
+                self.video.on_step if self.video else None,
+                stop_limits=self.motion.limits,
             )
         except BaseException:
             self.close()
@@ -239,6 +279,11 @@ class _Run:
         self.put_down: list[DetectedBlock] = []
         self.failed: dict[str, str] = {}
         self.counters = RunCounters()
+        self.faults = FaultInjector(scenario.faults, self.seed)
+        self._attempted: set[str] = set()  # blocks that had a first attempt (faults strike first attempts only)
+        self._first = False  # the attempt being executed is its block's first
+        self._lose_next_frame = False
+        self._hide_next: str | None = None
 
     def _spawn_resting(self, bid: str) -> str:
         """The resting pose of block ``bid`` as spawned (read from the simulator)."""
@@ -277,8 +322,14 @@ class _Run:
         wide: set[str] = set()  # blocks whose pick failed at the block: their retries open wider
         pending_detection: dict[str, float] = {}
         n_tasks = 0
+        looks = 0
         while n_tasks < self.config.max_tasks * max(1, len(self.records)):
             sensed = self.sensing.detect()
+            if self._lose_next_frame:  # an injected fault: the frame is lost
+                sensed.blocks, self._lose_next_frame = [], False
+            if self._hide_next is not None:  # an injected fault: one block is missing from the frame
+                sensed.blocks = [b for b in sensed.blocks if b.source_id != self._hide_next]
+                self._hide_next = None
             reported = list(sensed.blocks)  # what perception saw, for the video's inset
             if self.perception_mode == "detector":
                 arm = self.motion.under_the_arm(self.cell.arm_state()[0], sensed.blocks)
@@ -299,7 +350,11 @@ class _Run:
             if self.video is not None:
                 self._show_camera(sensed, reported, task.block if task is not None else None)
             if task is None:
+                if looks < self.config.look_again:
+                    looks += 1
+                    continue
                 break
+            looks = 0
             n_tasks += 1
             block: DetectedBlock = task.block
             bid = block.source_id
@@ -312,6 +367,19 @@ class _Run:
                 self.tasks.mark_failed(block, self.failed.get(bid, "already handled"))
                 continue
             rec = self.records[bid]
+            first = bid not in self._attempted
+            if self.faults.strikes(bid, "drop_frame", first):
+                self.faults.record("drop_frame", bid, self.cell.sim_time, "the next camera frame is lost")
+                self._lose_next_frame = True
+                continue
+            if self.faults.strikes(bid, "miss_detection", first):
+                self.faults.record(
+                    "miss_detection", bid, self.cell.sim_time, "the block is missing from the next frame"
+                )
+                self._hide_next = bid
+                continue
+            self._attempted.add(bid)
+            self._first = first
             if rec.regrasps >= self.config.max_regrasps:
                 final = [t for t in task.options() if t.kind is not TargetKind.REGRASP]
                 if not final:
@@ -327,7 +395,13 @@ class _Run:
             rec.phases["perception_render"] = rec.phases.get("perception_render", 0.0) + sensed.render_s
             self._emit(bid, rec.cls, "perceive", f"{sensed.wall_s * 1000:.1f} ms")
             others = self._obstacles(sensed.blocks, block)
+            width = min(self.cell.gripper.width(), MAX_OPENING)  # a finger pushed apart can read past its stroke
+            if self.motion.touching(self.cell.arm_state()[0], [block, *others], width):
+                # the arm rests against a block (after a stop, a block pushed into the fingers): no plan can
+                # start there, so it backs off first
+                self._back_off(bid, [block, *others], width)
             attempt = self._attempt(bid, block, others, task, self.config.retry_clearance if bid in wide else None)
+            self.faults.respond(bid, "the attempt succeeded" if attempt.ok else f"the attempt failed: {attempt.reason}")
             if attempt.ok and attempt.task is not None and attempt.task.kind is TargetKind.REGRASP:
                 # put down for a regrasp: the next frame measures where and how it lies, and the task planner
                 # plans the rest of its sequence from there
@@ -339,6 +413,7 @@ class _Run:
             if attempt.ok:
                 task = attempt.task if attempt.task is not None else task
                 rec.steps.append(f"{task.describe()}: {task.reason}")
+                rec.brick = task.brick
                 rec.stack_level = int(task.stack_level)
                 rec.target_position = tuple(float(v) for v in task.target_position)
                 rec.target_yaw = float(task.target_yaw)
@@ -402,6 +477,7 @@ class _Run:
         body = self.cell.blocks[bid].body
         ex.allowed_bodies.add(body)  # the fingers leave the block they were on: not a collision
         opened = ex.open_gripper(opening)
+        ex.hold(self.config.drop_settle_time)  # a block that came loose comes to rest before it is looked for
         seg, why = self.motion.back_off(self.cell.arm_state()[0], blocks, opening, self.config.back_off_rise)
         if seg is None:
             log.info("block %s: no back-off (%s); the next plan starts where the arm is", bid, why)
@@ -461,6 +537,35 @@ class _Run:
             rec.min_sigma = sig if math.isnan(rec.min_sigma) else min(rec.min_sigma, sig)
         return result
 
+    def _held_watch(
+        self, bid: str, duration: float, held: float
+    ) -> tuple[Callable[[float], str | None], Callable[[], None]]:
+        """The watch of a transfer, and what to call after it: fingers that close ``slip_width`` further than
+        they held the block say it slipped out. A ``slip`` fault strikes here: 40 % into the transfer the block
+        loses its friction (given back once it is out of the fingers, and after the transfer in any case)."""
+        cell = self.cell
+        slip = self.faults.strikes(bid, "slip", self._first)
+        friction = cell.block_friction(bid)
+        state = {"slipping": False}
+
+        def watch(t: float) -> str | None:
+            if slip is not None and not state["slipping"] and t >= 0.4 * duration:
+                cell.set_block_friction(bid, 0.0)
+                state["slipping"] = True
+                self.faults.record("slip", bid, cell.sim_time, "the block lost its grip on the pads mid-transfer")
+            w = cell.gripper.width()
+            if w < held - self.config.slip_width:
+                restore()
+                return f"the held block slipped out (the fingers closed to {w * 1000:.0f} mm from {held * 1000:.0f})"
+            return None
+
+        def restore() -> None:
+            if state["slipping"]:
+                cell.set_block_friction(bid, friction)
+                state["slipping"] = False
+
+        return watch, restore
+
     def _plan(
         self,
         bid: str,
@@ -472,12 +577,21 @@ class _Run:
     ) -> MotionPlan:
         """The motion plan of one task option (with the wider opening first when asked, then the usual one)."""
         rec = self.records[bid]
-        args = dict(grasps=task.grasps, target_resting=task.place_resting, target_yaws=task.target_yaws)
-        plan = self.motion.plan(q_now, block, others, task.target_position, task.target_yaw, clearance, **args)
+        args: dict[str, Any] = dict(grasps=task.grasps, target_resting=task.place_resting, target_yaws=task.target_yaws)
+        target = np.asarray(task.target_position, dtype=float)
+        if task.kind is TargetKind.BRICK:
+            # the bricks built so far: the build order's grip clears them; the brick is pressed onto its studs
+            args.update(
+                axes=task.axes,
+                grip_height=task.grip_height,
+                place_ignored=[o for o in others if self.tasks.is_placed(o)],
+            )
+            target = target - np.array([0.0, 0.0, self.config.press_depth])
+        plan = self.motion.plan(q_now, block, others, target, task.target_yaw, clearance, **args)
         if not plan.ok and clearance is not None:
             log.info("block %s: no plan with the wider opening (%s); the usual one", bid, plan.reason)
             rec.kpi_1_2_planning_s += plan.planning_s
-            plan = self.motion.plan(q_now, block, others, task.target_position, task.target_yaw, **args)
+            plan = self.motion.plan(q_now, block, others, target, task.target_yaw, **args)
         rec.kpi_1_2_planning_s += plan.planning_s
         for k, v in plan.timings.items():
             rec.phases[f"plan_{k}"] = rec.phases.get(f"plan_{k}", 0.0) + v
@@ -510,21 +624,46 @@ class _Run:
             self._emit(bid, rec.cls, phase, f"{seg.duration:.2f} s" if seg.trajectory is not None else "")
             ts = cell.sim_time
             res: StepResult
+            if seg.stage is Stage.APPROACH and (nudge := self.faults.strikes(bid, "nudge", self._first)):
+                d, a = self.faults.uniform(*nudge.distance), self.faults.uniform(0.0, 2.0 * math.pi)
+                cell.shift_block(bid, (d * math.cos(a), d * math.sin(a)))
+                self.faults.record(
+                    "nudge", bid, cell.sim_time, f"pushed {d * 1000:.1f} mm at {math.degrees(a):.0f} deg"
+                )
             if seg.trajectory is None and seg.gripper is GripperAction.CLOSE:
                 ex.allowed_bodies.add(body)
-                res = ex.close_gripper(force, expected_width=width)
+                if weak := self.faults.strikes(bid, "weak_grasp", self._first):  # the fingers stop short
+                    detail = f"the fingers stopped {weak.gap * 1000:.1f} mm short of the block"
+                    self.faults.record("weak_grasp", bid, cell.sim_time, detail)
+                    res = ex.open_gripper(min(width + weak.gap, MAX_OPENING))
+                else:
+                    res = ex.close_gripper(force, expected_width=width)
                 p, _ = cell.block_pose(bid)
-                snap = {"z": float(p[2]), "tcp_z": float(cell.tcp_pose()[2, 3]), "T": ex.block_in_tcp(bid)}
+                snap = {
+                    "z": float(p[2]),
+                    "tcp_z": float(cell.tcp_pose()[2, 3]),
+                    "T": ex.block_in_tcp(bid),
+                    "width": cell.gripper.width(),
+                }
             elif seg.trajectory is None and seg.gripper is GripperAction.OPEN:
                 res = ex.release(seg.opening)
                 out.release_time = cell.sim_time
             else:
                 if seg.gripper is GripperAction.OPEN:
                     cell.gripper.open(seg.opening)  # the fingers open while the arm moves
-                res = ex.run(seg.trajectory, settle=seg.settle)
+                watch, restore = (None, None)
+                if seg.stage is Stage.TRANSFER:
+                    watch, restore = self._held_watch(bid, seg.duration, snap["width"])
+                res = ex.run(seg.trajectory, settle=seg.settle, watch=watch)
+                if restore is not None:
+                    restore()
+                if res.status is StepStatus.STOPPED:  # let go of what is left in the fingers, and let it settle
+                    ex.open_gripper(plan.grasp.pick.candidate.opening)
+                    ex.hold(self.config.drop_settle_time)
             out.phases[phase] = out.phases.get(phase, 0.0) + (cell.sim_time - ts)
             out.collisions += res.collisions
-            out.at_block = seg.stage.at_block
+            # after a stop the dropped block may lie right below the fingers: back off before the retry
+            out.at_block = seg.stage.at_block or res.status is StepStatus.STOPPED
             if not res.ok:
                 return stop(f"{phase}: {res.reason}")
             if seg.stage is Stage.APPROACH and seg.settle:  # the approach opens the fingers
@@ -547,7 +686,13 @@ class _Run:
                 return stop("put down: the block came up with the fingers")
             out.ok = True
             return out
-        placed, meas = ex.verify_placed(bid, task.target_position, task.target_yaw, sym, tol.position, tol.yaw)
+        if task.kind is TargetKind.BRICK:
+            c = self.config
+            placed, meas = ex.verify_placed(
+                bid, task.target_position, task.target_yaw, sym, c.seat_position, c.seat_yaw, c.seat_height
+            )
+        else:
+            placed, meas = ex.verify_placed(bid, task.target_position, task.target_yaw, sym, tol.position, tol.yaw)
         rec.placement_error_m = meas.position_error
         rec.yaw_error_rad = meas.yaw_error
         rec.final_position = tuple(float(v) for v in meas.position)
@@ -561,13 +706,21 @@ class _Run:
     def finish(self) -> RunRecord:
         sym = {bid: yaw_symmetry(CATALOG[r.cls]) for bid, r in self.records.items()}
         tol = self.scenario.tolerances
+        design = self.scenario.construction
+        if design is not None:
+            self.executor.hold(self.config.stand_time)  # the structure stands before it is measured
+        c = self.config
         for bid, rec in self.records.items():
             if bid in self.done:
                 target, yaw = self.final[bid]
                 m = self.executor.measure_placement(bid, target, yaw, sym[bid])
                 rec.placement_error_m, rec.yaw_error_rad = m.position_error, m.yaw_error
                 rec.final_position, rec.final_yaw = tuple(float(v) for v in m.position), m.yaw
-                if m.position_error > tol.position or m.yaw_error > tol.yaw or abs(m.z_error) > 0.01:
+                if rec.brick is not None:
+                    limits = (c.seat_position, c.seat_yaw, c.seat_height)
+                else:
+                    limits = (tol.position, tol.yaw, 0.01)
+                if m.position_error > limits[0] or m.yaw_error > limits[1] or abs(m.z_error) > limits[2]:
                     rec.fail(
                         f"moved after placement: {m.position_error * 1000:.1f} mm, "
                         f"yaw {math.degrees(m.yaw_error):.1f} deg off"
@@ -576,6 +729,13 @@ class _Run:
                     rec.success = True
             elif bid not in self.failed:
                 retried = self.counters.retry_reasons.get(bid)
+                if design is not None and not self._needed(rec.cls):
+                    rec.spare = True  # the design needs no more bricks of its class: not a failure
+                    continue
+                if design is not None and self.tasks.next_brick() is not None and not retried:
+                    nxt = self.tasks.next_brick()
+                    rec.fail(f"not moved: the build stopped before brick {nxt} (no block of its class could build it)")
+                    continue
                 if rec.detected_class is None:
                     reason = "never detected"
                 elif retried:
@@ -590,16 +750,147 @@ class _Run:
             planner=self.spec.name,
             perception=self.perception_mode,
             seed=self.seed,
-            blocks_total=len(self.records),
+            blocks_total=len(self.records) if design is None else len(design),
             sim_time_s=float(self.cell.sim_time),
             wall_time_s=time.perf_counter() - self.t_wall0,
             blocks=list(self.records.values()),
             extras=self.counters.as_extras(),
         )
+        if self.scenario.faults:
+            run.extras["faults"] = self.faults.finish({bid for bid, r in self.records.items() if r.success})
         run.extras["collisions"] = [
             {"t": round(t, 3), "link": link, "with": other} for t, link, other in self.executor.collision_log
         ]
+        if design is not None:
+            run.construction = self._check_construction()
+            if self.out_dir is not None:
+                self._picture(run)
         return run
+
+    def _picture(self, run: RunRecord) -> None:
+        """``construction.png`` in the output folder: the design beside the built structure."""
+        from megapick.sim.construction_view import render_built, render_design, side_by_side
+
+        design = self.scenario.construction
+        assert design is not None and run.construction is not None and self.out_dir is not None
+        c = run.construction
+        built = render_built(self.cell, design)
+        wanted = render_design(design, self.scenario.camera)
+        state = "standing" if c["standing"] else "not standing"
+        title = f"built: {c['bricks_placed']} / {c['bricks_total']} bricks, {state}"
+        footer = (
+            f"{self.scenario.name}, seed {self.seed}, {self.perception_mode}, {self.spec.name}; "
+            f"{time.strftime('%Y-%m-%d')}"
+        )
+        image = side_by_side([(wanted, f"design: {design.name}"), (built, title)], footer)
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        path = self.out_dir / "construction.png"
+        cv2.imwrite(str(path), image[..., ::-1])
+        c["picture"] = path.name
+
+    def _needed(self, cls: str) -> bool:
+        """Whether the construction still has an unbuilt brick of class ``cls``."""
+        design = self.scenario.construction
+        assert design is not None
+        built = set(self.tasks.built)
+        return any(b.cls == cls and b.id not in built for b in design.bricks)
+
+    def _check_construction(self) -> dict[str, Any]:
+        """The built structure against its design: every brick's pose error after it stood ``stand_time``, and
+        again after a sideways jolt of the table along x and then y (``Cell.jolt``)."""
+        design = self.scenario.construction
+        assert design is not None
+        c = self.config
+        block_of = {rec.brick: bid for bid, rec in self.records.items() if rec.brick is not None and bid in self.done}
+
+        def measure(shift: tuple[np.ndarray, float] | None = None) -> dict[str, dict[str, float]]:
+            """Pose errors of the built bricks against the design, the design moved by ``shift`` ((2,) xy
+            offset about the structure's centre and a turn, rad) when given."""
+            out = {}
+            for b in design.bricks:
+                bid = block_of.get(b.id)
+                if bid is None:
+                    continue
+                pos, yaw = design.pose(b)
+                if shift is not None:
+                    (centre, offset), turn = shift
+                    pos = pos.copy()
+                    pos[:2] = centre + offset + rot_z(turn)[:2, :2] @ (pos[:2] - centre)
+                    yaw = yaw + turn
+                m = self.executor.measure_placement(bid, pos, yaw, yaw_symmetry(CATALOG[b.cls]))
+                out[b.id] = {
+                    "position_error_m": m.position_error,
+                    "yaw_error_rad": m.yaw_error,
+                    "z_error_m": m.z_error,
+                }
+            return out
+
+        def seated(errors: dict[str, dict[str, float]]) -> bool:
+            return len(errors) == len(design) and all(
+                e["position_error_m"] <= c.seat_position
+                and e["yaw_error_rad"] <= c.seat_yaw
+                and abs(e["z_error_m"]) <= c.seat_height
+                for e in errors.values()
+            )
+
+        standing = measure()
+        bodies = [self.cell.blocks[bid].body for bid in block_of.values()]
+        for direction in ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0)):
+            if bodies:
+                self.cell.jolt(np.asarray(direction) * c.jolt_speed, bodies=bodies)
+        # the jolt may slide the structure on the table as a whole (brick on brick grips harder than brick on
+        # table): it is judged by each brick's pose against the design moved with the structure (the rigid
+        # motion that fits the built bricks best, least squares), and the slide is reported apart
+        slide = _rigid_fit(
+            np.array([design.pose(design.brick(k))[0][:2] for k in block_of]),
+            np.array([self.cell.block_pose(bid)[0][:2] for bid in block_of.values()]),
+        )
+        jolted = measure(slide)
+        pushed: dict[str, float] = {}
+        for b in design.bricks:
+            bid = block_of.get(b.id)
+            if bid is None or b.level == 0:
+                continue
+            body = self.cell.blocks[bid].body
+            start = self.cell.block_pose(bid)[0]
+            yaw = design.pose(b)[1]  # along the brick's long side: across a wall one stud thick it would tip over
+            along = np.array([-math.sin(yaw), math.cos(yaw), 0.0])
+            self.cell.push(body, along * c.push_force, c.push_time)
+            self.executor.hold(0.2)
+            pushed[b.id] = float(np.linalg.norm(self.cell.block_pose(bid)[0][:2] - start[:2]))
+        build = self.tasks.build
+        assert build is not None
+        rows = []
+        for b in design.bricks:
+            row: dict[str, Any] = {"id": b.id, "class": b.cls, "level": b.level, "block": block_of.get(b.id)}
+            row.update(standing.get(b.id, {"position_error_m": None, "yaw_error_rad": None, "z_error_m": None}))
+            row["after_jolt"] = jolted.get(b.id)
+            row["push_moved_m"] = pushed.get(b.id)
+            rows.append(row)
+        complete = len(block_of) == len(design)
+        held = complete and all(v <= c.seat_position for v in pushed.values())
+        return {
+            "ok": complete and seated(standing) and seated(jolted),
+            "design": design.name,
+            "source": design.source,
+            "bricks_total": len(design),
+            "bricks_placed": len(block_of),
+            "complete": complete,
+            "standing": seated(standing),
+            "standing_after_jolt": seated(jolted),
+            "stand_time_s": c.stand_time,
+            "jolt_speed_m_s": c.jolt_speed,
+            "jolt_slide_m": float(np.linalg.norm(slide[0][1])),
+            "jolt_turn_rad": float(slide[1]),
+            "push_force_n": c.push_force,
+            "push_worst_m": max(pushed.values(), default=0.0),
+            "holds_under_push": held,
+            "build_order": [s.brick.id for s in build.steps],
+            "build_order_problem": build.problem,
+            "build_order_s": build.planning_s,
+            "built_order": list(self.tasks.built),
+            "bricks": rows,
+        }
 
     def close(self) -> None:
         if self.video is not None:
@@ -609,6 +900,17 @@ class _Run:
                 log.warning("video could not be finished: %s", exc)
             self.video = None
         self.cell.close()
+
+
+def _rigid_fit(a: np.ndarray, b: np.ndarray) -> tuple[tuple[np.ndarray, np.ndarray], float]:
+    """The planar rigid motion that maps points ``a`` (n, 2) onto ``b`` best (least squares): ((centre of ``a``,
+    offset (2,)), turn (rad)), with ``b ~ centre + offset + R(turn) (a - centre)``; no points: no motion."""
+    if len(a) == 0:
+        return (np.zeros(2), np.zeros(2)), 0.0
+    ca, cb = a.mean(axis=0), b.mean(axis=0)
+    u, v = a - ca, b - cb
+    turn = math.atan2(float(np.sum(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0])), float(np.sum(u * v))) if len(a) > 1 else 0.0
+    return (ca, cb - ca), turn
 
 
 def run_traced(

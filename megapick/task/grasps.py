@@ -71,6 +71,9 @@ class GraspConfig:
         w_joint: score lost per rad of joint distance (infinity norm over the 6 joints, plus a small 2-norm part).
         w_clear: score per metre of finger clearance to the neighbours (capped at ``clear_cap``).
         clear_cap: clearance above this earns nothing more (m).
+        grip_height: fingertips this far above the block's bottom face instead (m), or None: the
+            ``fingertip_height`` rule. A brick placed beside the studs of bricks already built is gripped high
+            (``megapick.task.build_order``).
     """
 
     clearance: float = 0.012
@@ -85,6 +88,7 @@ class GraspConfig:
     w_joint: float = 0.3
     w_clear: float = 20.0
     clear_cap: float = 0.02
+    grip_height: float | None = None
 
     def __post_init__(self) -> None:
         if self.fingertip_height < MIN_TABLE_CLEARANCE:
@@ -218,8 +222,16 @@ def tcp_height(cls: BlockClass, config: GraspConfig) -> float:
     """Tcp height above the block's bottom face (m) for a top-down grasp of an upright block.
 
     The fingertips sit ``config.fingertip_height`` above the bottom face, lowered further (never below
-    3 mm) if that would put the pads' upper end above the body top minus ``pad_top_margin``.
+    3 mm) if that would put the pads' upper end above the body top minus ``pad_top_margin``; with
+    ``config.grip_height`` set they sit there.
     """
+    if config.grip_height is not None:
+        if not MIN_TABLE_CLEARANCE <= config.grip_height < cls.body_height:
+            raise MegapickError(
+                f"grip_height {config.grip_height} m is not within {MIN_TABLE_CLEARANCE}..{cls.body_height} m "
+                f"(the body of {cls.name})"
+            )
+        return config.grip_height + FINGERTIP_BELOW_TCP
     tip = min(config.fingertip_height, cls.body_height - PAD_LENGTH - config.pad_top_margin)
     tip = max(tip, MIN_TABLE_CLEARANCE + 0.001)
     return tip + FINGERTIP_BELOW_TCP

@@ -25,12 +25,13 @@ from collections.abc import Sequence
 import numpy as np
 
 from megapick import TCP_FRAME
+from megapick.model.catalog import CATALOG
 from megapick.model.detected_block import DetectedBlock
 from megapick.model.scenario import RobotLimits
 from megapick.model.workcell import Box
 from megapick.task.arm_models import FINGER_JOINTS_LOCKED, ArmModels
 from megapick.task.block_grasps import block_grasps, world_candidates
-from megapick.task.grasps import GraspChoice, GraspConfig, GraspPlanner
+from megapick.task.grasps import GraspChoice, GraspConfig, GraspPlanner, grasp_candidates
 from megapick.task.motion_config import MotionConfig
 from megapick.task.motion_plan import MotionPlan, MotionStatus
 from megapick.task.pick_strategy import PairPlan, PickAndPlaceStrategy, PickRequest, StrategyTools
@@ -141,6 +142,12 @@ class MotionPlanner:
             return []
         return Scene((), blocks, self.models, 0.0, 0.0).touched(q, opening)
 
+    def touching(self, q: np.ndarray, blocks: Sequence[DetectedBlock], opening: float) -> list[DetectedBlock]:
+        """The blocks the arm is in contact with (their padded boxes) at ``q`` (6,), fingers at ``opening`` (m):
+        a plan cannot start there."""
+        scene = Scene(self.static_boxes, blocks, self.models, self.config.block_padding, self.config.static_padding)
+        return scene.touched(np.asarray(q, dtype=float), opening)
+
     def back_off(
         self, q_start: np.ndarray, blocks: Sequence[DetectedBlock], opening: float, rise: float
     ) -> tuple[Segment | None, str]:
@@ -177,6 +184,9 @@ class MotionPlanner:
         grasps: Sequence[str] = (),
         target_resting: str = "upright",
         target_yaws: Sequence[float] | None = None,
+        axes: Sequence[str] = (),
+        grip_height: float | None = None,
+        place_ignored: Sequence[DetectedBlock] = (),
     ) -> MotionPlan:
         """Plan the whole pick-and-place of ``block``.
 
@@ -193,6 +203,9 @@ class MotionPlanner:
                 down upright).
             target_resting: the resting pose the block is put down in.
             target_yaws: the yaws to try at the destination; None: ``target_yaw`` and its equivalents.
+            axes: finger axes (``"x"``, ``"y"``) of the top-down grasps to try on an upright block; empty: all.
+            grip_height: fingertips this far above the block's bottom (m; ``GraspConfig.grip_height``), or None.
+            place_ignored: blocks among ``others`` that the place and the retreat leave out (``PickRequest``).
         """
         t0 = time.perf_counter()
         timings: dict[str, float] = {}
@@ -224,6 +237,8 @@ class MotionPlanner:
         if clearance is not None:
             wider = max(float(clearance), grasp_config.min_clearance)
             grasp_config = dataclasses.replace(grasp_config, clearance=wider)
+        if grip_height is not None:
+            grasp_config = dataclasses.replace(grasp_config, grip_height=float(grip_height))
         strategy = self.strategy
         gp = GraspPlanner(self.robot, self.ik, open_checker if strategy.checks_grasps else None, grasp_config)
         candidates = None
@@ -235,6 +250,10 @@ class MotionPlanner:
                 if block.resting in g.serves and target_resting in g.serves and (not names or g.name in names)
             )
             candidates = world_candidates(block.cls, block.position, block.rotation, pool)
+        elif axes:
+            cls = CATALOG[block.cls]
+            top_down = grasp_candidates(cls, np.asarray(block.position, dtype=float), float(block.yaw), grasp_config)
+            candidates = [c for c in top_down if c.name[0] in axes]
         choice = gp.choose(
             block.cls,
             block.position,
@@ -252,7 +271,13 @@ class MotionPlanner:
             return fail(MotionStatus.NO_GRASP, choice.reason, choice)
         choice = strategy.ranked(choice, q_start)
         request = PickRequest(
-            q_start=q_start, block=block, others=tuple(others), target=target, scene=scene, open_checker=open_checker
+            q_start=q_start,
+            block=block,
+            others=tuple(others),
+            target=target,
+            scene=scene,
+            open_checker=open_checker,
+            place_ignored=tuple(place_ignored),
         )
         # the best (grasp, place) pair first; the next ones when a motion cannot be planned for it
         first_failure: PairPlan | None = None

@@ -39,6 +39,8 @@ class PickRequest:
         scene: the planning scene of the block and the others.
         open_checker: ``opening (m) -> CollisionChecker`` of the scene without the block to pick, the fingers at
             that opening (cached: the grasp planner asks for the same ones).
+        place_ignored: blocks the place and the retreat leave out besides the stack below the target (the
+            bricks of a construction built so far, which the build order's grip clears).
     """
 
     q_start: np.ndarray
@@ -47,6 +49,7 @@ class PickRequest:
     target: np.ndarray
     scene: Scene
     open_checker: Callable[[float], CollisionChecker]
+    place_ignored: tuple[DetectedBlock, ...] = ()
 
 
 @dataclass(frozen=True)

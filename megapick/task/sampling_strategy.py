@@ -95,7 +95,8 @@ class SamplingStrategy(PickAndPlaceStrategy):
     def _checkers(self, request: PickRequest, g: ScoredGrasp) -> dict[Stage, CollisionChecker]:
         """The collision checker of every move of the pair: the approach avoids every block (the one to pick
         too); the descent and the moves holding the block leave it out (the lift and the place let it touch the
-        table it stands on); the place and the retreat also leave out the stack below the target."""
+        table it stands on); the place and the retreat also leave out the stack below the target and the request's
+        ``place_ignored`` blocks."""
         scene, block, target = request.scene, request.block, request.target
         cand = g.candidate
         T_tcp_block = np.linalg.inv(cand.T_block_tcp)
@@ -103,6 +104,7 @@ class SamplingStrategy(PickAndPlaceStrategy):
             b
             for b in request.others
             if np.linalg.norm(np.asarray(b.position)[:2] - target[:2]) < self.config.target_keepout
+            or any(b is o for o in request.place_ignored)
         ]
         held = (block.cls, T_tcp_block)
         lift_checker = scene.checker(cand.width, exclude=[block], held=held)

@@ -43,17 +43,18 @@ import numpy as np
 
 from megapick import ROBOT_SRDF, ROBOT_URDF, TCP_FRAME
 from megapick.errors import MegapickError
-from megapick.model.catalog import BODY_Z2, CATALOG, SHELL, STACK_PITCH_Z2, STUD_HEIGHT, BlockClass
+from megapick.model.catalog import CATALOG, BlockClass, stack_pitch
+from megapick.model.design import Design
 from megapick.model.detected_block import DetectedBlock
 from megapick.model.geometry import Footprint, wrap_angle
 from megapick.model.scenario import Scenario, TargetSpec
 from megapick.model.workcell import BASE_KEEP_OUT_CENTER, BASE_KEEP_OUT_RADIUS, LEDGE, TABLE, TABLE_TOP_Z, Box
+from megapick.task.build_order import BuildOrder, plan_build_order
+from megapick.task.grasps import yaw_symmetry
 from megapick.task.regrasp import RegraspPlanner, RegraspSequence
 from planning.robot import RobotModel
 
 log = logging.getLogger(__name__)
-
-STACK_INTERFERENCE = STACK_PITCH_Z2 - BODY_Z2  # m: studs sink into the hollow underside except for this gap
 
 
 class TargetKind(Enum):
@@ -63,6 +64,7 @@ class TargetKind(Enum):
     STACK = "stack"  # on top of the blocks already placed at the class target
     SLOT = "slot"  # on a free slot next to the class target
     REGRASP = "regrasp"  # put down on a free spot in another resting pose, to be taken again (a regrasp)
+    BRICK = "brick"  # a brick of the scenario's construction, at its place in the design
 
 
 @dataclass(frozen=True)
@@ -103,7 +105,7 @@ class TaskPlannerConfig:
     ordering: str = "auto"
     exhaustive_max: int = 10
     regrasp: bool = True
-    spot_radii: tuple[float, ...] = (0.0, 0.08, 0.13, 0.18)
+    spot_radii: tuple[float, ...] = (0.0, 0.08, 0.13, 0.18, 0.25, 0.33, 0.42)
     spot_angles: int = 12
     spot_yaws: int = 8
     spot_clearance: float = 0.012
@@ -152,6 +154,9 @@ class Task:
         sequence: the regrasp sequence this step starts (``None`` for an upright block).
         alternatives: other first steps to plan, in order, when this one cannot be planned (another spot,
             another sequence).
+        brick: the id of the construction's brick this task builds, or None.
+        axes: finger axes of the top-down grasps allowed at the place (a brick's grips); empty: any.
+        grip_height: fingertips this far above the block's bottom (m), or None (the usual height).
     """
 
     block: DetectedBlock
@@ -168,6 +173,9 @@ class Task:
     target_yaws: tuple[float, ...] | None = None
     sequence: RegraspSequence | None = None
     alternatives: tuple[Task, ...] = ()
+    brick: str | None = None
+    axes: tuple[str, ...] = ()
+    grip_height: float | None = None
 
     @property
     def key(self) -> str:
@@ -182,6 +190,8 @@ class Task:
         start = self.block.resting
         x, y = float(self.target_position[0]), float(self.target_position[1])
         where = f"a free spot ({x:.3f}, {y:.3f})" if self.kind is TargetKind.REGRASP else f"the {self.kind.value}"
+        if self.kind is TargetKind.BRICK:
+            where = f"brick {self.brick}"
         return f"{start} -> {self.place_resting} at {where}"
 
 
@@ -195,6 +205,7 @@ class PlacedBlock:
     yaw: float
     level: int
     anchor: tuple[float, float]  # xy of the stack it belongs to (the target or the slot)
+    brick: str | None = None  # the construction's brick it is
 
 
 def block_key(block: DetectedBlock | PlacedBlock) -> str:
@@ -215,6 +226,7 @@ def _box_footprint(box: Box) -> Footprint:
 
 TABLE_XY = (tuple(TABLE.lower[:2]), tuple(TABLE.upper[:2]))
 LEDGE_FOOTPRINT = _box_footprint(LEDGE)
+OFF_TABLE_DROP = 0.1  # m: a block this far below the table top has fallen off it (on the floor)
 
 
 def _footprint(cls: BlockClass | None, x: float, y: float, yaw: float, resting: str = "upright") -> Footprint:
@@ -233,25 +245,6 @@ def _footprint(cls: BlockClass | None, x: float, y: float, yaw: float, resting: 
         m = max(cls.size)
         sx = sy = m  # unknown lying pose: a square of the longest side
     return Footprint(x, y, sx, sy, yaw)
-
-
-def stack_pitch(lower: BlockClass, upper: BlockClass | None = None) -> float:
-    """Height (m) of the bottom of ``upper`` above the bottom of ``lower`` when stacked on it.
-
-    The upper block's hollow underside (``body_height - SHELL`` deep) swallows the lower block's
-    studs (``STUD_HEIGHT`` tall) if it is deep enough, and the upper block then rests on the lower
-    body: pitch = body height (Z2: 0.0375, 0.0379 with the measured 0.4 mm gap). A Z1 underside
-    (17.3 mm) is shallower than the studs (19.5 mm), so it rests on the stud tops instead:
-    0.0185 + 0.0195 - 0.0173 = 0.0207 (+ the gap). Settled stacks in pybullet measured 0.0375
-    (Z2) and 0.0207 (Z1) with the catalog's collision pieces.
-
-    Args:
-        lower: class of the block below.
-        upper: class of the block placed on it (default: the same class).
-    """
-    upper = upper or lower
-    seat = max(float(lower.body_height), float(lower.body_height) + STUD_HEIGHT - (float(upper.body_height) - SHELL))
-    return seat + STACK_INTERFERENCE
 
 
 def _dist(a: np.ndarray, b: np.ndarray) -> float:
@@ -474,6 +467,13 @@ class TaskPlanner:
         self._state = _State()
         self._target_problems = {c: self._check_target(c, t) for c, t in self.targets.items()}
         self.regrasp = RegraspPlanner()
+        self.design: Design | None = scenario.construction
+        self.build: BuildOrder | None = None
+        if self.design is not None:
+            self.build = plan_build_order(self.design, self.config.viewpoint)
+            log.info(
+                "build order of %s: %s", self.design.name, self.build.problem or [s.brick.id for s in self.build.steps]
+            )
 
     # --- public API ------------------------------------------------------------------------------
     @property
@@ -505,6 +505,8 @@ class TaskPlanner:
         start = self._tool_xy(q_current, tool_position)
         waiting = self._waiting(detected)
         todo = [b for b in waiting if self._static_problem(b) is None]
+        if self.design is not None:
+            return self._next_brick(start, waiting, todo)
         while todo:
             picks = np.array([np.asarray(b.position, dtype=float)[:2] for b in todo])
             places = np.array([self._target_xy(b.cls) for b in todo])
@@ -566,9 +568,31 @@ class TaskPlanner:
         anchor = (float(task.target_position[0]), float(task.target_position[1]))
         self._state.placed.append(
             PlacedBlock(
-                task.key, task.block.cls, pos, float(task.target_yaw if yaw is None else yaw), task.stack_level, anchor
+                task.key,
+                task.block.cls,
+                pos,
+                float(task.target_yaw if yaw is None else yaw),
+                task.stack_level,
+                anchor,
+                task.brick,
             )
         )
+
+    def is_placed(self, block: DetectedBlock) -> bool:
+        """Whether a detection is a block the planner has put at its destination (by key, else class and place)."""
+        return self._is_placed(block)
+
+    @property
+    def built(self) -> tuple[str, ...]:
+        """Ids of the construction's bricks placed so far, in order."""
+        return tuple(p.brick for p in self._state.placed if p.brick is not None)
+
+    def next_brick(self) -> str | None:
+        """The id of the construction's next brick in the build order (None: none left, or no construction)."""
+        if self.build is None or not self.build.ok:
+            return None
+        built = set(self.built)
+        return next((s.brick.id for s in self.build.steps if s.brick.id not in built), None)
 
     def record_put_down(self, task: Task) -> None:
         """Forget the regrasp put-down ``task`` once it is carried out: the block is not placed, and its next
@@ -619,9 +643,17 @@ class TaskPlanner:
         cls = self.catalog.get(b.cls)
         if cls is None:
             return f"unknown class '{b.cls}' (the catalog has {len(self.catalog)} classes: {', '.join(self.catalog)})"
-        if b.cls not in self.targets:
+        x, y, z = (float(v) for v in np.asarray(b.position, dtype=float)[:3])
+        if z < TABLE_TOP_Z - OFF_TABLE_DROP:
+            return f"the block fell off the table: it lies {TABLE_TOP_Z - z:.2f} m below its top at ({x:.2f}, {y:.2f})"
+        if self.design is not None:
+            if self.build is not None and not self.build.ok:
+                return f"the construction {self.design.name} cannot be built: {self.build.problem}"
+            if b.cls not in self.design.classes:
+                return f"class '{b.cls}' is not part of the construction {self.design.name}"
+        elif b.cls not in self.targets:
             return f"no target for class '{b.cls}' in {self.scenario.name}"
-        if self._target_problems.get(b.cls):
+        elif self._target_problems.get(b.cls):
             return self._target_problems[b.cls]
         resting = b.resting
         if resting != "upright":
@@ -776,6 +808,53 @@ class TaskPlanner:
             blocked.append(hit)
         return f"no free place near the target of class '{block.cls}' ({why_slot}; {len(cells)} slots blocked)"
 
+    # --- constructions ---------------------------------------------------------------------------
+    def _next_brick(self, start: np.ndarray, waiting: list[DetectedBlock], todo: list[DetectedBlock]) -> Task | None:
+        """The next brick of the build order and the nearest block of its class to build it (its grips as the
+        task's alternatives), or None when the construction is complete or no block can build the next brick."""
+        assert self.design is not None and self.build is not None
+        brick_id = self.next_brick()
+        if brick_id is None:
+            return None
+        step = self.build.step(brick_id)
+        brick = step.brick
+        pool = [b for b in todo if b.cls == brick.cls]
+        pool.sort(key=lambda b: (float(np.hypot(*(np.asarray(b.position, dtype=float)[:2] - start))), block_key(b)))
+        on = ", ".join(brick.supports) if brick.supports else "the table"
+        # the grip's finger axis is checked in the brick's design frame: only the half turn (the gripper's flip)
+        # keeps the fingers where they were checked, where the class's shape allows it
+        flip = yaw_symmetry(self.catalog[brick.cls]) <= math.pi + 1e-9
+        yaws = (step.yaw, wrap_angle(step.yaw + math.pi)) if flip else (step.yaw,)
+        for first in pool:
+            others = [b for b in waiting if b is not first]
+            options = [
+                Task(
+                    block=first,
+                    target_position=step.position.copy(),
+                    target_yaw=step.yaw,
+                    stack_level=brick.level,
+                    reason=f"brick {brick.id} of {self.design.name} (level {brick.level}, on {on}; {g.describe()})",
+                    kind=TargetKind.BRICK,
+                    order=(block_key(first),),
+                    brick=brick.id,
+                    axes=(g.axis,),
+                    grip_height=g.fingertip_height,
+                    target_yaws=yaws,
+                )
+                for g in step.grips
+            ]
+            task = dataclasses.replace(options[0], alternatives=tuple(options[1:]))
+            if first.resting != "upright":
+                steps = self._regrasp_steps(task, others)
+                if isinstance(steps, str):
+                    self.mark_failed(first, steps)
+                    continue
+                task = steps
+            self._state.issued[task.key] = task
+            return task
+        log.info("no block of class %s left to build brick %s", brick.cls, brick.id)
+        return None
+
     # --- regrasps --------------------------------------------------------------------------------
     def _regrasp_steps(self, task: Task, others: Sequence[DetectedBlock]) -> Task | str:
         """The first step of each regrasp sequence of ``task.block`` (the shortest first), as one task with the
@@ -855,8 +934,13 @@ class TaskPlanner:
             if o is block:
                 continue
             obstacles.append((block_footprint(o, self.catalog), f"block {block_key(o)}"))
-        for cname in self.targets:
-            obstacles.append((self._target_footprint(cname), f"target of {cname}"))
+        if self.design is None:
+            for cname in self.targets:
+                obstacles.append((self._target_footprint(cname), f"target of {cname}"))
+        else:
+            for b in self.design.bricks:
+                (x, y, _), yaw = self.design.pose(b)
+                obstacles.append((_footprint(self.catalog.get(b.cls), x, y, yaw), f"brick {b.id}"))
         centre = _block_centre(block, self.catalog)
         bx, by = BASE_KEEP_OUT_CENTER
         out = []

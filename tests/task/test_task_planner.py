@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from megapick.errors import MegapickError
-from megapick.model.catalog import CATALOG
+from megapick.model.catalog import CATALOG, stack_pitch
 from megapick.model.detected_block import DetectedBlock
 from megapick.model.geometry import Footprint
 from megapick.model.workcell import CAMERA_POSITION, DEFAULT_TARGETS, LEDGE, TABLE_TOP_Z
@@ -20,7 +20,6 @@ from megapick.task.task_planner import (
     TaskPlannerConfig,
     block_footprint,
     plan_order,
-    stack_pitch,
     tour_length,
     visible_first,
 )
@@ -40,6 +39,7 @@ class Target:
 class Scen:
     name: str = "test"
     targets: dict = field(default_factory=lambda: {c: Target(x, y) for c, (x, y) in DEFAULT_TARGETS.items()})
+    construction: object = None
 
 
 def Det(  # noqa: N802 - reads like the type it builds

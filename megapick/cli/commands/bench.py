@@ -1,19 +1,19 @@
-"""``megapick bench NAME``: library benchmarks (IK, MotionBenchMaker planning, timing, perception)."""
+"""``megapick bench NAME``: benchmarks (IK, MBM planning, timing, perception, fuzzed files, sweeps, faults)."""
 
 from __future__ import annotations
 
 import argparse
 import importlib
 
-HELP = "library benchmarks: ik, mbm, timing, perception (tables + --json)"
-BENCHES = ("ik", "mbm", "timing", "perception")
+HELP = "benchmarks: ik, mbm, timing, perception, build-order, fuzz, sweep, faults (tables + --json)"
+BENCHES = ("ik", "mbm", "timing", "perception", "build_order", "fuzz", "sweep", "faults")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="bench", metavar="BENCH", required=True)
     for name in BENCHES:
         mod = importlib.import_module(f"megapick.eval.bench.{name}")
-        p = sub.add_parser(name, help=mod.HELP, description=mod.HELP)
+        p = sub.add_parser(name.replace("_", "-"), help=mod.HELP, description=mod.HELP)
         mod.add_arguments(p)
         p.set_defaults(_bench_run=mod.run)
 

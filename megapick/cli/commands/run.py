@@ -74,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
         (
             b.id,
             b.cls,
-            "yes" if b.success else "no",
+            ("yes" if b.success else "no") + (f" ({b.brick})" if b.brick else ""),
             b.kpi_1_1_detection_s,
             b.kpi_1_2_planning_s,
             b.kpi_1_2_motion_s,
@@ -83,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
             _deg(b.yaw_error_rad),
             b.collisions,
             b.retries,
-            b.failure or "",
+            b.failure or ("spare (not needed by the design)" if b.spare else ""),
         )
         for b in record.blocks
     ]
@@ -106,6 +106,13 @@ def run(args: argparse.Namespace) -> int:
         ),
         rows,
     )
+    c = record.construction
+    if c is not None:
+        console.print(
+            f"construction {c['design']}: {c['bricks_placed']} of {c['bricks_total']} bricks, "
+            f"{'standing' if c['standing'] else 'NOT standing'}, "
+            f"{'standing' if c['standing_after_jolt'] else 'NOT standing'} after the jolt"
+        )
     console.print(
         f"wrote {out / 'kpis.json'}, {out / 'report.md'}" + (f", {record.extras.get('video')}" if args.video else "")
     )

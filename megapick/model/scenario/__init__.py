@@ -24,6 +24,9 @@ The schema is documented for users in ``docs/scenario.md``. The modules:
 - :mod:`~megapick.model.scenario.block_footprint`: a block's resting pose and bounding-box footprint.
 - :mod:`~megapick.model.scenario.camera_crop`: the crop of the camera image that sees the table.
 - :mod:`~megapick.model.scenario.array_fields`: read-only array fields compared by value.
+- :mod:`~megapick.model.scenario.yaml_reader`: strict YAML reading (duplicate and list keys, deep nesting refused).
+- :mod:`~megapick.model.scenario.design_file`: design files of constructions (``construction:``).
+- :mod:`~megapick.model.scenario.ldraw_file`: LDraw models as a design's bricks (``ldraw:``).
 """
 
 from megapick.model.scenario.camera_crop import table_region

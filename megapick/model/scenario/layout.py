@@ -41,6 +41,7 @@ def lay_out(
     targets: Mapping[str, TargetSpec],
     seed: int,
     source: str,
+    keep_clear: Sequence[np.ndarray] = (),
 ) -> tuple[BlockPlacement, ...]:
     """Concrete blocks: the explicit ones (poses as written, ids assigned), then the random ones.
 
@@ -50,6 +51,8 @@ def lay_out(
         targets: class -> target, that random blocks keep clear of.
         seed: seed of the random spawning (``numpy.random.default_rng(seed)``).
         source: the scenario file, for errors.
+        keep_clear: (k, 2) convex polygons (world, m) that random blocks keep ``min_spacing`` away from (the
+            footprint of a construction).
 
     Raises:
         ScenarioError: the random count cannot be placed in the region (field ``random.count``).
@@ -57,9 +60,9 @@ def lay_out(
     placements = [place_explicit(b) for b in blocks]
     ids = assign_ids([(b.id, b.cls) for b in blocks])
     placements = [dataclasses.replace(p, id=i) for p, i in zip(placements, ids, strict=True)]
-    if random is not None and random.count > 0:
+    if random is not None and random.total > 0:
         rng = np.random.default_rng(seed)
-        placements += spawn_random(random, placements, targets, rng, source, seed)
+        placements += spawn_random(random, placements, targets, rng, source, seed, keep_clear)
     return tuple(placements)
 
 
@@ -157,8 +160,10 @@ def spawn_random(
     rng: np.random.Generator,
     source: str,
     seed: int,
+    keep_clear: Sequence[np.ndarray] = (),
 ) -> list[BlockPlacement]:
-    """Rejection sampling of ``spawn.count`` blocks around the ``fixed`` ones.
+    """Rejection sampling of ``spawn.total`` blocks (``spawn.required``, then ``spawn.count`` drawn) around the
+    ``fixed`` ones and the ``keep_clear`` polygons.
 
     Per block, each try draws a resting pose and a yaw, then ``_POSITIONS_PER_TRY`` positions at
     once (with the whole footprint inside the region); the first that keeps every rule is taken.
@@ -171,6 +176,7 @@ def spawn_random(
         rng: the generator every draw comes from.
         source: the scenario file, for errors.
         seed: the seed of ``rng``, named by the error.
+        keep_clear: (k, 2) convex polygons that the blocks keep ``spawn.min_spacing`` away from.
 
     Raises:
         ScenarioError: no restart placed every block (field ``random.count``).
@@ -190,9 +196,10 @@ def spawn_random(
         return base[(c, resting)]
 
     area_fp = FootprintPolygon.of(area_poly) if area_poly is not None else None
-    fixed_fps = [FootprintPolygon.of(p.footprint()) for p in fixed]
+    fixed_fps = [FootprintPolygon.of(p.footprint()) for p in fixed] + [FootprintPolygon.of(k) for k in keep_clear]
     for _restart in range(_RESTARTS):
-        classes = [str(c) for c in rng.choice(spawn.classes, size=spawn.count, replace=not spawn.distinct)]
+        drawn = rng.choice(spawn.classes, size=spawn.count, replace=not spawn.distinct) if spawn.count else []
+        classes = [*spawn.required, *(str(c) for c in drawn)]
         placed = list(fixed_fps)
         out: list[tuple[str, np.ndarray, np.ndarray, float, str]] = []
         for c in classes:
@@ -257,7 +264,7 @@ def spawn_random(
         source,
         "random.count",
         spawn.count,
-        f"could not place {spawn.count} blocks in the region x {x0}..{x1}, y {y0}..{y1} with min_spacing "
+        f"could not place {spawn.total} blocks in the region x {x0}..{x1}, y {y0}..{y1} with min_spacing "
         f"{spawn.min_spacing} m and the keep-out rules (seed {seed}, {_RESTARTS} restarts x {_TRIES_PER_BLOCK} "
         f"tries x {_POSITIONS_PER_TRY} positions per block); lower the count or the spacing, or widen the region",
     )

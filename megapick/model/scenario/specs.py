@@ -202,6 +202,7 @@ class RandomSpawn:
         keep_out_area: the target area, or None (rule off).
         target_clearance: random blocks keep this far (m) from every class target point; None = rule off.
         color: RGBA for every random block, or None for the class colours.
+        required: classes spawned once each before the ``count`` drawn ones (the bricks a construction needs).
     """
 
     count: int
@@ -217,6 +218,12 @@ class RandomSpawn:
     keep_out_area: KeepOutBox | None = KeepOutBox(x=workcell.TARGET_AREA[0], y=workcell.TARGET_AREA[1])
     target_clearance: float | None = DEFAULT_TARGET_CLEARANCE
     color: RGBA | None = None
+    required: tuple[str, ...] = ()
+
+    @property
+    def total(self) -> int:
+        """Blocks spawned: the required ones and the drawn ones."""
+        return len(self.required) + self.count
 
 
 @dataclass(frozen=True, eq=False)

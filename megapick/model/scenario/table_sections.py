@@ -145,8 +145,11 @@ def _parse_keep_out_rule(n: Node, key: str, default: Any, parse: Callable[[Node]
     return parse(Node(v, join_path(n.path, key), n.source))
 
 
-def parse_random(n: Node | None) -> RandomSpawn | None:
+def parse_random(n: Node | None, required: Sequence[str] = ()) -> RandomSpawn | None:
     """The ``random`` section (None when absent); counts that cannot fit are refused here.
+
+    With ``required`` (the bricks of a construction, one class name per brick), those blocks are spawned
+    first; ``count`` (default 0) adds spares drawn from ``classes`` (default: the required classes).
 
     Raises:
         ScenarioError: a bad field, or a count that :func:`check_random_count` refuses.
@@ -154,12 +157,14 @@ def parse_random(n: Node | None) -> RandomSpawn | None:
     if n is None:
         return None
     n.check_keys(
-        required=("count",),
-        optional=("classes", "distinct", "region", "min_spacing", "orientation", "yaw", "keep_out", "color"),
+        required=() if required else ("count",),
+        optional=("count", "classes", "distinct", "region", "min_spacing", "orientation", "yaw", "keep_out", "color"),
     )
-    count = n.int("count", lo=0, hi=1000)
+    count = n.int("count", 0 if required else None, lo=0, hi=1000)
     raw_classes = n.get("classes", "all")
-    if raw_classes == "all":
+    if required and not n.has("classes"):
+        classes = tuple(sorted(set(required)))
+    elif raw_classes == "all":
         classes = catalog.CLASS_NAMES
     elif isinstance(raw_classes, list) and raw_classes:
         classes = tuple(
@@ -170,6 +175,8 @@ def parse_random(n: Node | None) -> RandomSpawn | None:
     else:
         raise n.err("classes", raw_classes, 'expected "all" or a non-empty list of class names')
     distinct = n.bool("distinct", False)
+    if distinct and required:
+        raise n.err("distinct", distinct, "a construction needs blocks of repeated classes: distinct must be false")
 
     region = workcell.SPAWN_REGION
     if n.has("region"):
@@ -227,6 +234,7 @@ def parse_random(n: Node | None) -> RandomSpawn | None:
         keep_out_area=area,
         target_clearance=clearance,
         color=color,
+        required=tuple(required),
     )
     check_random_count(spawn, n.source)
     return spawn
@@ -247,11 +255,11 @@ def check_random_count(spawn: RandomSpawn, source: str) -> None:
     smallest = min(
         (catalog.CATALOG[c].size[0] + s) * (catalog.CATALOG[c].size[1] + s) for c in spawn.classes
     )  # upright footprints are the smallest of a class's resting poses
-    if spawn.count * smallest > area:
+    if spawn.total * smallest > area:
         raise ScenarioError(
             source,
             "random.count",
             spawn.count,
-            f"{spawn.count} blocks cannot fit in the region x {x0}..{x1}, y {y0}..{y1} "
+            f"{spawn.total} blocks cannot fit in the region x {x0}..{x1}, y {y0}..{y1} "
             f"({area:.3f} m^2; at least {smallest * 1e4:.1f} cm^2 per block with min_spacing {s} m)",
         )
