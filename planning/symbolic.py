@@ -161,6 +161,12 @@ class SymbolicKinematics:
         p = p_j + ca.mtimes(R_j, _const(f.placement.translation.reshape(3, 1)))
         return R, p
 
+    def joint_placement(self, joint: int) -> tuple[ca.SX, ca.SX]:
+        """World rotation ``(3, 3)`` and position ``(3, 1)`` of pinocchio joint ``joint`` (0: the universe)."""
+        if not 0 <= int(joint) < len(self._R):
+            raise PlanningError(f"joint index {joint} out of range 0..{len(self._R) - 1}")
+        return self._R[int(joint)], self._p[int(joint)]
+
     def position(self, frame: str | int | None = None) -> ca.SX:
         """World position ``(3, 1)`` of a frame (m) as an SX expression of :attr:`q`."""
         return self.pose(frame)[1]

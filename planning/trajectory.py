@@ -8,6 +8,8 @@ A trajectory maps time ``t`` (s, clipped to ``[0, duration]``) to joint position
 - :class:`ConcatenatedTrajectory`: parts played one after the other.
 - :class:`ToppraTrajectory`: wraps the spline TOPP-RA returns (``eval``/``evald``/``evaldd``).
 - :class:`RuckigTrajectory`: wraps a calculated ``ruckig.Trajectory`` (``at_time``).
+- :class:`PiecewiseAccelerationTrajectory`: a constant acceleration per interval (what the trajectory
+  optimiser returns), exact between its knots.
 
 Example:
     >>> traj = SampledTrajectory(np.array([0.0, 1.0]), np.array([[0.0, 0.0], [1.0, 2.0]]), np.zeros((2, 2)))
@@ -27,7 +29,14 @@ from planning.errors import PlanningError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["ConcatenatedTrajectory", "RuckigTrajectory", "SampledTrajectory", "ToppraTrajectory", "Trajectory"]
+__all__ = [
+    "ConcatenatedTrajectory",
+    "PiecewiseAccelerationTrajectory",
+    "RuckigTrajectory",
+    "SampledTrajectory",
+    "ToppraTrajectory",
+    "Trajectory",
+]
 
 
 class Trajectory(ABC):
@@ -264,3 +273,46 @@ class RuckigTrajectory(Trajectory):
             p, v, a = self.trajectory.at_time(float(ti))
             q[i], qd[i], qdd[i] = p, v, a
         return q, qd, qdd
+
+
+class PiecewiseAccelerationTrajectory(Trajectory):
+    """Constant acceleration on each interval between knots: positions quadratic, velocities linear.
+
+    Args:
+        times: knot times (s), shape (k,), strictly increasing, k >= 2.
+        q: knot positions (rad), shape (k, n).
+        qd: knot velocities (rad/s), shape (k, n).
+        qdd: the acceleration of each interval (rad/s^2), shape (k - 1, n). The knots must agree with it
+            (``q[i+1] = q[i] + h qd[i] + h^2 qdd[i] / 2`` and ``qd[i+1] = qd[i] + h qdd[i]``) to ``tol``.
+        tol: agreement tolerance (rad, rad/s).
+    """
+
+    def __init__(self, times: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, tol: float = 1e-6) -> None:
+        times = np.asarray(times, dtype=float).ravel()
+        q, qd, qdd = (np.asarray(x, dtype=float) for x in (q, qd, qdd))
+        k = times.shape[0]
+        if k < 2 or q.shape[0] != k or q.ndim != 2 or qd.shape != q.shape or qdd.shape != (k - 1, q.shape[1]):
+            raise PlanningError(
+                f"need times (k >= 2,), q and qd (k, n), qdd (k - 1, n); got {times.shape}, {q.shape}, "
+                f"{qd.shape}, {qdd.shape}"
+            )
+        if not all(np.all(np.isfinite(x)) for x in (times, q, qd, qdd)):
+            raise PlanningError("times, q, qd and qdd must be finite")
+        h = np.diff(times)
+        if np.any(h <= 0):
+            raise PlanningError(f"times must be strictly increasing; smallest step {h.min()}")
+        hh = h[:, None]
+        gap_q = np.abs(q[:-1] + hh * qd[:-1] + 0.5 * hh * hh * qdd - q[1:]).max()
+        gap_v = np.abs(qd[:-1] + hh * qdd - qd[1:]).max()
+        if max(gap_q, gap_v) > tol:
+            raise PlanningError(f"knots disagree with the accelerations by {gap_q:.3g} rad, {gap_v:.3g} rad/s")
+        self.times = times - times[0]
+        self.q, self.qd, self.qdd = q.copy(), qd.copy(), qdd.copy()
+        self.duration = float(self.times[-1])
+        self.n = int(q.shape[1])
+
+    def _sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        i = np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, self.times.shape[0] - 2)
+        dt = (t - self.times[i])[:, None]
+        a = self.qdd[i]
+        return self.q[i] + dt * self.qd[i] + 0.5 * dt * dt * a, self.qd[i] + dt * a, a.copy()

@@ -174,6 +174,11 @@ class CollisionChecker:
         if self._dirty or self.world.version != self._world_version:
             self._rebuild()
 
+    def collision_model(self) -> CollisionModel:
+        """The model the checker queries now: every geometry (robot, obstacles, held objects) and its pairs."""
+        self._ensure()
+        return self._model
+
     # --- queries ----------------------------------------------------------------------------------
     def _q(self, q) -> np.ndarray:
         q = np.asarray(q, dtype=float)
