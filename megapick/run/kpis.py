@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from megapick.errors import MegapickError
+from planning.trajopt import TrajOptResult, TrajOptStatus
 
 log = logging.getLogger(__name__)
 
@@ -581,3 +582,22 @@ def block_rows(run: RunRecord | Mapping[str, Any], columns: Sequence[str] | None
             row = {c: row.get(c) for c in columns}
         rows.append(row)
     return rows
+
+
+def trajopt_summary(results: list[TrajOptResult]) -> dict[str, Any]:
+    """``extras.trajopt`` of ``kpis.json``: the free moves optimised, by outcome, the optimiser's wall time
+    and the motion time it saved."""
+    solve = np.array([r.solve_s for r in results]) if results else np.zeros(0)
+    reasons: dict[str, int] = {}
+    for r in results:
+        if not r.improved:
+            key = r.reason.split(":")[0] if r.reason.startswith("IPOPT") else r.reason.split(" by ")[0][:60]
+            reasons[key] = reasons.get(key, 0) + 1
+    return {
+        "moves": len(results),
+        "by_status": {s.value: sum(r.status is s for r in results) for s in TrajOptStatus},
+        "solve_s_median": float(np.median(solve)) if len(solve) else None,
+        "solve_s_max": float(solve.max()) if len(solve) else None,
+        "saved_s": float(sum(r.warm_duration - r.duration for r in results if r.improved)),
+        "kept_because": reasons,
+    }

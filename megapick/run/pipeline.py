@@ -33,7 +33,7 @@ from megapick.model.workcell import TABLE_TOP_Z
 from megapick.run.detection_boxes import detection_boxes
 from megapick.run.executor import Executor, ExecutorConfig, StepResult, StepStatus
 from megapick.run.fault_injector import FaultInjector
-from megapick.run.kpis import BlockRecord, RunRecord
+from megapick.run.kpis import BlockRecord, RunRecord, trajopt_summary
 from megapick.run.perception_step import Perception, SensingResult
 from megapick.run.traces import RunTraces, TraceRecorder
 from megapick.task.grasps import MAX_OPENING, GraspStatus, yaw_symmetry
@@ -758,6 +758,8 @@ class _Run:
         )
         if self.scenario.faults:
             run.extras["faults"] = self.faults.finish({bid for bid, r in self.records.items() if r.success})
+        if self.spec.optimize:
+            run.extras["trajopt"] = trajopt_summary(self.motion.strategy.optimized)
         run.extras["collisions"] = [
             {"t": round(t, 3), "link": link, "with": other} for t, link, other in self.executor.collision_log
         ]

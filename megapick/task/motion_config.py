@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from planning.trajopt import TrajOptConfig
+
 
 @dataclass(frozen=True)
 class MotionConfig:
@@ -47,6 +49,8 @@ class MotionConfig:
             inside the joint's limits (rad).
         corner_radius: blended corners are cut within this joint distance of the junction (rad); the cut
             pieces are collision-checked again.
+        trajopt: settings of the trajectory optimiser of the planners that optimise their free moves
+            (``trajopt``); its ``sigma_margin`` is ``sigma_min_margin``'s default.
     """
 
     cartesian_step: float = 0.005
@@ -69,3 +73,4 @@ class MotionConfig:
     seed_alternatives: int = 4
     seed_wrist_margin: float = 0.35
     corner_radius: float = 0.2
+    trajopt: TrajOptConfig = TrajOptConfig()

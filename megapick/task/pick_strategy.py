@@ -25,6 +25,7 @@ from megapick.task.tool_lines import ToolLinePlanner
 from megapick.task.transfer_planners import TransferPlanner
 from planning.collision import CollisionChecker
 from planning.robot import RobotModel
+from planning.trajopt import TrajOptResult
 
 
 @dataclass(frozen=True)
@@ -108,6 +109,7 @@ class PickAndPlaceStrategy(ABC):
         self.tool_lines = tools.tool_lines
         self.timer = tools.timer
         self.seed = int(tools.seed)
+        self.optimized: list[TrajOptResult] = []  # the free moves' trajectory optimisations, in order
 
     @property
     @abstractmethod

@@ -25,10 +25,12 @@ from megapick.task.grasps import GraspChoice, ScoredGrasp, same_branch
 from megapick.task.motion_plan import MotionStatus
 from megapick.task.pick_strategy import PairPlan, PickAndPlaceStrategy, PickRequest, StrategyTools
 from megapick.task.scene import HELD_BLOCK
-from megapick.task.segment_timing import reversed_trajectory
+from megapick.task.segment_timing import reversed_trajectory, sigma_along
 from megapick.task.stages import PICK_AND_PLACE, Segment, Stage, StageKind, motions
 from planning.collision import CollisionChecker
 from planning.registry import make_planner
+from planning.symbolic import SymbolicKinematics
+from planning.trajopt import TrajectoryOptimizer
 
 log = logging.getLogger(__name__)
 
@@ -49,6 +51,11 @@ class SamplingStrategy(PickAndPlaceStrategy):
         super().__init__(tools)
         self.library_name = str(tools.spec.library_name)  # set for every sampling planner (TransferPlanner)
         self.queries = 0  # OMPL queries planned so far: the number of the next one
+        self.optimizers: dict[bool, TrajectoryOptimizer] = {}
+        if self.spec.optimize:
+            kin = SymbolicKinematics(self.robot)
+            for holding, limits in ((False, self.timer.limits), (True, self.timer.holding_limits)):
+                self.optimizers[holding] = TrajectoryOptimizer(kin, limits, self.config.trajopt)
 
     @property
     def alternatives(self) -> int:
@@ -90,7 +97,23 @@ class SamplingStrategy(PickAndPlaceStrategy):
         if segments is None:
             return PairPlan(status=MotionStatus.TIMING_FAILED, reason=why)
         timings["timing"] = time.perf_counter() - ts
+        if self.optimizers:
+            ts = time.perf_counter()
+            segments = [self._optimized(s, checkers) for s in segments]
+            timings["trajopt"] = time.perf_counter() - ts
         return PairPlan(status=MotionStatus.OK, segments=tuple(segments))
+
+    def _optimized(self, seg: Segment, checkers: dict[Stage, CollisionChecker]) -> Segment:
+        """A free move's segment with the optimiser's trajectory when it improved on TOPP-RA's; others as they are."""
+        if seg.stage not in (Stage.APPROACH, Stage.TRANSFER) or seg.trajectory is None:
+            return seg
+        res = self.optimizers[seg.stage.holding].optimize(seg.trajectory, checkers[seg.stage])
+        self.optimized.append(res)
+        log.debug("%s: trajopt %s (%s)", seg.stage.value, res.status.value, res.reason)
+        if not res.improved:
+            return seg
+        _, q, _, _ = res.trajectory.sample_uniform(50.0)
+        return dataclasses.replace(seg, trajectory=res.trajectory, min_sigma=sigma_along(self.robot, q))
 
     def _checkers(self, request: PickRequest, g: ScoredGrasp) -> dict[Stage, CollisionChecker]:
         """The collision checker of every move of the pair: the approach avoids every block (the one to pick

@@ -34,6 +34,8 @@ class TransferPlanner:
         time_limit: planning budget per transfer (s); anytime planners use all of it.
         simplify: shortcut/smooth the OMPL path.
         description: one line for ``megapick list``.
+        optimize: the free moves' TOPP-RA trajectories are warm starts of ``planning.trajopt`` (CasADi +
+            IPOPT: shorter, clear of obstacles and singularities), kept where the optimiser does not improve.
     """
 
     name: str
@@ -42,6 +44,7 @@ class TransferPlanner:
     time_limit: float
     simplify: bool
     description: str
+    optimize: bool = False
 
     def __post_init__(self) -> None:
         if not isinstance(self.kind, TransferKind):
@@ -49,6 +52,8 @@ class TransferPlanner:
             raise MegapickError(f"planner {self.name!r} has an unknown kind {self.kind!r}; known kinds: {known}")
         if (self.kind is TransferKind.SAMPLING) != (self.library_name is not None):
             raise MegapickError(f"planner {self.name!r}: a library planner name goes with the sampling kind only")
+        if self.optimize and self.kind is not TransferKind.SAMPLING:
+            raise MegapickError(f"planner {self.name!r}: only OMPL paths are optimised")
         if self.library_name is not None and self.library_name not in LIBRARY_PLANNERS:
             raise MegapickError(f"planner {self.name!r}: {self.library_name!r} is not in planning.registry.PLANNERS")
 
@@ -77,6 +82,16 @@ PLANNERS: dict[str, TransferPlanner] = {
             time_limit=2.0,
             simplify=True,
             description="OMPL RRTConnect in joint space + simplification, TOPP-RA timing",
+        ),
+        TransferPlanner(
+            name="trajopt",
+            kind=TransferKind.SAMPLING,
+            library_name="rrtconnect",
+            time_limit=2.0,
+            simplify=True,
+            description="rrtconnect, then CasADi trajectory optimisation of every free move (IPOPT; clearance and "
+            "sigma_min kept along it), TOPP-RA kept where it is not improved",
+            optimize=True,
         ),
         TransferPlanner(
             name="aorrtc",

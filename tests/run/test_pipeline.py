@@ -293,3 +293,21 @@ def test_scene_block_names_read_back() -> None:
         assert Scene.block_index(scene.block_name(i)) == i
     for other in ("table", "held_block", "wall", "blockade", "block_x"):
         assert Scene.block_index(other) is None
+
+
+@pytest.mark.slow
+def test_the_trajopt_planner_places_a_block_and_reports_every_free_move_it_optimised(tmp_path: Path) -> None:
+    from megapick.eval.report import run_and_report
+    from megapick.run.kpis import validate_kpis
+
+    rec = run_and_report(one_block("X1-Y2-Z2"), planner="trajopt", out_dir=tmp_path)
+    b = rec.block("b")
+    assert rec.success, b.failure
+    assert b.collisions == 0 and b.min_sigma > 0
+    data = json.loads((tmp_path / "kpis.json").read_text())
+    assert validate_kpis(data) == []
+    t = data["extras"]["trajopt"]
+    assert t["moves"] >= 2, "the approach and the transfer of each attempt"
+    assert sum(t["by_status"].values()) == t["moves"]
+    assert t["by_status"]["invalid_start"] == 0, "the TOPP-RA trajectories it starts from are free"
+    assert t["saved_s"] >= 0 and t["solve_s_median"] > 0

@@ -38,3 +38,18 @@ def test_a_bad_entry_is_refused(kind: TransferKind, library_name: str | None, me
         TransferPlanner(
             name="bad", kind=kind, library_name=library_name, time_limit=1.0, simplify=True, description="x"
         )
+
+
+def test_only_ompl_paths_are_optimised() -> None:
+    assert PLANNERS["trajopt"].optimize and PLANNERS["trajopt"].library_name == "rrtconnect"
+    assert not PLANNERS["rrtconnect"].optimize
+    with pytest.raises(MegapickError, match="only OMPL paths are optimised"):
+        TransferPlanner(
+            name="bad",
+            kind=TransferKind.SEED_LINEAR,
+            library_name=None,
+            time_limit=1.0,
+            simplify=False,
+            description="x",
+            optimize=True,
+        )
