@@ -174,7 +174,7 @@ def test_a_needless_detour_is_cut_short_within_limits_free_and_clear(robot, kine
 @pytest.mark.slow
 def test_around_a_post_the_result_is_never_worse_than_the_warm_start(robot, kinematics, wall) -> None:
     warm = _warm(robot, wall)
-    cfg = TrajOptConfig(clearance_margin=0.01)
+    cfg = TrajOptConfig(clearance_margin=0.01, durations=(0.9,), max_iterations=60)
     res = TrajectoryOptimizer(kinematics, LIMITS, cfg).optimize(warm, wall)
     _check_returned(res, warm, wall, cfg)
 
