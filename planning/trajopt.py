@@ -321,9 +321,16 @@ class TrajectoryOptimizer:
 
     # --- measures -----------------------------------------------------------------------------------------
     def measure(
-        self, trajectory: Trajectory, checker: CollisionChecker, rate: float = 100.0, exact: int = 8
+        self,
+        trajectory: Trajectory,
+        checker: CollisionChecker,
+        rate: float = 100.0,
+        exact: int = 8,
+        model: ClearanceModel | None = None,
     ) -> tuple[float, float]:
         """``(min sigma_min, min clearance to obstacles)`` along a trajectory sampled at ``rate`` Hz.
+
+        ``model``: the checker's clearance model when the caller has it (built from the checker otherwise).
 
         The clearance is the checker's (coal's) distance at the ``exact`` samples where the covering spheres
         come closest to an obstacle (the spheres' distance bounds the true one from below, so the closest
@@ -331,7 +338,7 @@ class TrajectoryOptimizer:
         """
         _, q, _, _ = trajectory.sample_uniform(rate)
         sig = float(_sigma_points(self.robot, q, self.robot.tool_frame_id).min())
-        model = ClearanceModel(checker, self.kin)
+        model = ClearanceModel(checker, self.kin) if model is None else model
         world = model.world_items
         if not world.any():
             return sig, float("inf")
@@ -359,7 +366,8 @@ class TrajectoryOptimizer:
         if list(checker.robot.model.names) != list(self.robot.model.names):
             raise PlanningError("the checker's robot must have the optimiser's joints")
         dur0 = float(warm.duration)
-        sig0, clr0 = self.measure(warm, checker)
+        clearance = ClearanceModel(checker, self.kin)
+        sig0, clr0 = self.measure(warm, checker, model=clearance)
 
         def result(status, traj, reason, iters=0, details=None, sig=sig0, clr=clr0):
             return TrajOptResult(
@@ -391,7 +399,6 @@ class TrajectoryOptimizer:
         S = cfg.subdivisions  # constraint points per interval
         pts_w = warm.sample(np.linspace(0.0, dur0, S * N + 1))[0]
 
-        clearance = ClearanceModel(checker, self.kin)
         d_w = clearance.distances(pts_w)  # (S N + 1, items)
         active = np.nonzero(d_w.min(axis=0) < cfg.activation)[0] if len(clearance) else np.zeros(0, int)
         # one constraint per checked pair and point: the soft minimum of its spheres' distances, which never
@@ -484,18 +491,18 @@ class TrajectoryOptimizer:
             qs, vs, acc = problem.unpack(x_opt)
             Tv = scale * dur0
             cand = PiecewiseAccelerationTrajectory(np.linspace(0.0, Tv, N + 1), qs, vs, acc, tol=1e-5)
-            res = self._judge(cand, warm, checker, result, iters, sig0, clr0)
+            res = self._judge(cand, warm, checker, clearance, result, iters, sig0, clr0)
             if res.improved:
                 return res
             last = f"at {scale:.3g} x the duration: {res.reason}"
         return result(TrajOptStatus.SOLVER_FAILED if "IPOPT" in last else TrajOptStatus.KEPT, warm, last, iters)
 
-    def _judge(self, cand, warm, checker, result, iters, sig0, clr0) -> TrajOptResult:
+    def _judge(self, cand, warm, checker, clearance, result, iters, sig0, clr0) -> TrajOptResult:
         """Re-measure the candidate with the non-differentiable checks; keep the warm start unless it passes."""
         cfg = self.config
         viol = violations(cand, self.limits, 1000.0)
         excess = max(viol["velocity"], viol["acceleration"])
-        sig, clr = self.measure(cand, checker)
+        sig, clr = self.measure(cand, checker, model=clearance)
         details = {"duration": float(cand.duration), "min_sigma": sig, "min_clearance": clr}
         if excess > cfg.limit_tolerance:
             return result(TrajOptStatus.KEPT, warm, f"a limit is exceeded by {excess:.2%} at 1 kHz", iters, details)

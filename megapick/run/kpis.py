@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -585,13 +586,13 @@ def block_rows(run: RunRecord | Mapping[str, Any], columns: Sequence[str] | None
 
 
 def trajopt_summary(results: list[TrajOptResult]) -> dict[str, Any]:
-    """``extras.trajopt`` of ``kpis.json``: the free moves optimised, by outcome, the optimiser's wall time
-    and the motion time it saved."""
+    """``extras.trajopt`` of ``kpis.json``: the free moves optimised, by outcome, the optimiser's wall time,
+    the motion time it saved, and why moves were not improved (figures in the reasons written as ``#``)."""
     solve = np.array([r.solve_s for r in results]) if results else np.zeros(0)
     reasons: dict[str, int] = {}
     for r in results:
         if not r.improved:
-            key = r.reason.split(":")[0] if r.reason.startswith("IPOPT") else r.reason.split(" by ")[0][:60]
+            key = re.sub(r"\d+(\.\d+)?", "#", r.reason)[:100]  # reasons that differ only in their figures count as one
             reasons[key] = reasons.get(key, 0) + 1
     return {
         "moves": len(results),
