@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from planning.trajopt import TrajOptConfig
 
@@ -50,7 +50,8 @@ class MotionConfig:
         corner_radius: blended corners are cut within this joint distance of the junction (rad); the cut
             pieces are collision-checked again.
         trajopt: settings of the trajectory optimiser of the planners that optimise their free moves
-            (``trajopt``); its ``sigma_margin`` is ``sigma_min_margin``'s default.
+            (``trajopt``). Its own ``sigma_margin`` applies along the optimised moves (0.02 by default, the
+            same as ``sigma_min_margin``'s default; set both to change the margin everywhere).
     """
 
     cartesian_step: float = 0.005
@@ -73,4 +74,4 @@ class MotionConfig:
     seed_alternatives: int = 4
     seed_wrist_margin: float = 0.35
     corner_radius: float = 0.2
-    trajopt: TrajOptConfig = TrajOptConfig()
+    trajopt: TrajOptConfig = field(default_factory=TrajOptConfig)
