@@ -5,6 +5,10 @@ the hollow underside (the profile offset inwards by ``SHELL`` and opened at the 
 hollow studs (a tube with a small bevel on its top edge), built with manifold3d's robust CSG.
 Meshes are exported as OBJ into a cache (``$MEGAPICK_CACHE`` or ``~/.cache/megapick``) whose
 file names carry ``GEOMETRY_VERSION``, so changing the geometry regenerates the files.
+
+``trimesh`` (with the part of scipy it pulls in, 0.6-1.1 s to import) is imported only where a mesh
+is built or a file written: a process that finds the files in the cache, such as the video's renderer,
+never loads it.
 """
 
 from __future__ import annotations
@@ -14,13 +18,16 @@ import logging
 import os
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import manifold3d as mf
 import numpy as np
-import trimesh
 
 from megapick.errors import AssetError
 from megapick.model.catalog import SHELL, STUD_HEIGHT, STUD_INNER_D, STUD_OUTER_D, BlockClass
+
+if TYPE_CHECKING:
+    import trimesh
 
 logger = logging.getLogger(__name__)
 
@@ -69,7 +76,12 @@ def _build(cls: BlockClass) -> mf.Manifold:
 
 
 @functools.cache
-def _mesh_arrays(cls: BlockClass) -> tuple[np.ndarray, np.ndarray]:
+def mesh_arrays(cls: BlockClass) -> tuple[np.ndarray, np.ndarray]:
+    """The class's watertight mesh in the block frame (m): read-only (n, 3) vertices and (m, 3) faces.
+
+    Raises:
+        AssetError: the CSG failed.
+    """
     solid = _build(cls)
     if solid.status() != mf.Error.NoError:
         raise AssetError(f"block class {cls.name!r}: mesh CSG failed ({solid.status()})")
@@ -87,7 +99,9 @@ def block_mesh(cls: BlockClass) -> trimesh.Trimesh:
     Returns:
         a new ``trimesh.Trimesh`` (the caller may modify it).
     """
-    verts, faces = _mesh_arrays(cls)
+    import trimesh
+
+    verts, faces = mesh_arrays(cls)
     return trimesh.Trimesh(vertices=verts.copy(), faces=faces.copy(), process=False)
 
 
@@ -151,6 +165,8 @@ def hull_files(cls: BlockClass) -> tuple[Path | None, ...]:
             continue
         path = cache_dir() / f"hull_{cls.name}_{i}_v{GEOMETRY_VERSION}.obj"
         if not path.is_file():
+            import trimesh
+
             hull = trimesh.convex.convex_hull(np.asarray(piece.vertices))
             lines = [f"v {a:.7f} {b:.7f} {c:.7f}" for a, b, c in hull.vertices]
             lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in hull.faces]

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from megapick.errors import MegapickError
-from megapick.model.geometry import clip_polygon_x, hull_margin, rot_x, rot_y, rot_z
+from megapick.model.geometry import clip_polygon_x, hull_margin, rot_x, rot_y, rot_z, solid_mass_properties
 from megapick.model.workcell import TABLE_TOP_Z
 
 logger = logging.getLogger(__name__)
@@ -428,12 +428,9 @@ def bounding_box(cls: BlockClass, pieces: bool = False) -> tuple[np.ndarray, np.
 
 @functools.cache
 def _mass_properties(cls: BlockClass) -> tuple[np.ndarray, np.ndarray]:
-    from megapick.model.block_mesh import block_mesh  # lazy: blockmesh imports this module
+    from megapick.model.block_mesh import mesh_arrays  # lazy: block_mesh imports this module
 
-    mesh = block_mesh(cls)
-    mesh.density = MASS / mesh.volume
-    com = np.asarray(mesh.center_mass, dtype=float)
-    inertia = np.asarray(mesh.moment_inertia, dtype=float)
+    _, com, inertia = solid_mass_properties(*mesh_arrays(cls), MASS)
     com.setflags(write=False)
     inertia.setflags(write=False)
     return com, inertia
@@ -462,9 +459,9 @@ def resting_rotation(name: str) -> np.ndarray:
 
 @functools.cache
 def _all_resting_poses(cls: BlockClass) -> tuple[RestingPose, ...]:
-    from megapick.model.block_mesh import block_mesh
+    from megapick.model.block_mesh import mesh_arrays
 
-    verts = np.asarray(block_mesh(cls).vertices)
+    verts = mesh_arrays(cls)[0]
     com = _mass_properties(cls)[0]
     out = []
     for name in RESTING_NAMES:

@@ -158,6 +158,40 @@ def hull_margin(points: np.ndarray, q: np.ndarray) -> float:
     return float(-np.max(hull.equations[:, :2] @ q + hull.equations[:, 2]))
 
 
+def solid_mass_properties(vertices: np.ndarray, faces: np.ndarray, mass: float) -> tuple[float, np.ndarray, np.ndarray]:
+    """Volume, centre of mass and inertia of a closed, outward-oriented triangle mesh of uniform density.
+
+    Each face spans a tetrahedron with the origin; their signed volumes, first and second moments add
+    up to the solid's (exact for any closed mesh, convex or not).
+
+    Args:
+        vertices: (n, 3) vertex positions (m).
+        faces: (m, 3) vertex indices of each triangle, counter-clockwise seen from outside.
+        mass: the solid's mass (kg).
+
+    Returns:
+        (volume (m^3), (3,) centre of mass (m), (3, 3) inertia tensor about the centre of mass (kg m^2)).
+
+    Raises:
+        ValueError: a mesh that encloses no volume (open, inside out or empty).
+    """
+    tri = np.asarray(vertices, dtype=float)[np.asarray(faces, dtype=np.int64)]  # (m, 3 corners, 3)
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+    vol = np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0
+    volume = float(vol.sum())
+    if not volume > 0.0:
+        raise ValueError(f"the mesh encloses no volume (signed volume {volume:.3g} m^3)")
+    com = (vol[:, None] * (a + b + c)).sum(axis=0) / (4.0 * volume)
+    s = a + b + c
+    # second moment of a tetrahedron (0, a, b, c): V / 20 (a a^T + b b^T + c c^T + s s^T)
+    second = np.einsum("i,ij,ik->jk", vol, a, a) + np.einsum("i,ij,ik->jk", vol, b, b)
+    second += np.einsum("i,ij,ik->jk", vol, c, c) + np.einsum("i,ij,ik->jk", vol, s, s)
+    second *= mass / (20.0 * volume)
+    second -= mass * np.outer(com, com)  # about the centre of mass
+    inertia = np.trace(second) * np.eye(3) - second
+    return volume, com, inertia
+
+
 @dataclass(frozen=True, eq=False)
 class FootprintPolygon:
     """A placed footprint polygon with what repeated overlap tests need precomputed.

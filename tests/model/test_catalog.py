@@ -102,7 +102,7 @@ def test_mesh_is_watertight_hollow_and_deterministic(name):
     x_in_wall = cls.size[0] / 2 - SHELL / 2
     assert _inside_mesh(mesh, [[x_in_wall, 0.0, H / 2], [0.0, 0.0, top_z - SHELL / 2]]).all()
     # deterministic: a fresh build gives identical arrays
-    blockmesh._mesh_arrays.cache_clear()
+    blockmesh.mesh_arrays.cache_clear()
     again = blockmesh.block_mesh(cls)
     assert np.array_equal(again.vertices, mesh.vertices) and np.array_equal(again.faces, mesh.faces)
 

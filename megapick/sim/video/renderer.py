@@ -9,8 +9,9 @@ free of rendering.
 
 The process is a fresh interpreter (``python -m megapick.sim.video.renderer STREAM_FD ANSWER_FD``,
 :func:`run_renderer`), started by the recorder with the two pipe ends passed down. A fork would start
-sooner (no imports: about 1.1 s of CPU, most of it ``trimesh``), but a fork of a process whose threads
-(torch's, OpenCV's) held locks at that moment deadlocks on them in the child.
+sooner (no imports: about 0.3 s of CPU, the cell's modules; ``trimesh`` is not among them, since the
+block meshes come from the cache), but a fork of a process whose threads (torch's, OpenCV's) held locks
+at that moment deadlocks on them in the child.
 """
 
 from __future__ import annotations

@@ -108,3 +108,28 @@ def test_a_file_that_cannot_be_written_fails_at_close_not_during_the_run(cell: C
         recorder.close()
     with pytest.raises(MegapickError, match="could not be written"):
         recorder.close()
+
+
+def test_renderer_process_starts_without_trimesh(cell):
+    """The renderer builds its cell from cached mesh files: trimesh (most of its start-up) is never imported."""
+    import subprocess
+    import sys
+
+    from megapick.model.block_mesh import hull_files, mesh_file
+    from megapick.model.catalog import CATALOG
+
+    for blk in cell.blocks.values():  # the cache the run itself fills
+        mesh_file(CATALOG[blk.placement.cls])
+        hull_files(CATALOG[blk.placement.cls])
+    code = (
+        "import sys\n"
+        "from megapick.model.scenario import SCENARIOS_DIR, load_scenario\n"
+        "import megapick.sim.video.renderer\n"
+        "from megapick.sim.cell import Cell\n"
+        "c = Cell.from_scenario(load_scenario(SCENARIOS_DIR / 'assignment1.yaml'))\n"
+        "assert c.blocks, 'no blocks'\n"
+        "c.close()\n"
+        "print('trimesh' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
+    assert out.stdout.strip().splitlines()[-1] == "False", out.stdout
