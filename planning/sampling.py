@@ -14,9 +14,12 @@
    ``recheck_resolution``, so the shortcuts need no repair) or ``"ompl"`` (OMPL's ``PathSimplifier``: vertex
    reduction, ``simplify_steps`` partial shortcuts, a fixed number of B-spline smoothing passes); ``"auto"`` is the
    shortcutter, measured faster with paths no longer than OMPL's (``docs/planning-benchmarks.md``);
-5. a dense re-check of the path at steps of ``recheck_resolution`` rad (L-inf: no joint moves more than that
-   between checked states). A segment that fails (it was checked only at the coarser planning resolution) is
-   re-planned (RRTConnect, 0.25 s, at half the re-check resolution, two passes); if the path still fails, the
+5. the path is certified free between its waypoints (``certify``, the default: conservative advancement on
+   the pairs' distances, :meth:`~planning.collision.CollisionChecker.certify_path`, so that no contact hides
+   between checked states), or else densely re-checked at steps of ``recheck_resolution`` rad (L-inf: no joint
+   moves more than that between checked states). A segment that fails (it was checked only at the coarser
+   planning resolution, or it passes closer to contact than the certificate can prove free) is re-planned
+   (RRTConnect, 0.25 s, at half the re-check resolution, two passes); if the path still fails, the
    query is planned again (same resolution, then the re-check resolution) in the time left; only then is the
    status ``RECHECK_FAILED``.
 
@@ -51,7 +54,7 @@ from enum import Enum
 
 import numpy as np
 
-from planning.collision import CollisionChecker
+from planning.collision import CollisionChecker, PathCheck
 from planning.errors import PlanningError
 from planning.robot import RobotModel
 
@@ -90,7 +93,10 @@ class PlannerConfig:
         seed: seed of each ``plan()`` call (>= 0): OMPL is re-seeded with it at the start of the call and the
             shortcutter draws from ``numpy.random.default_rng(seed)`` (see the module docstring); None: OMPL's
             process-wide stream continues and the shortcutter is seeded from the operating system.
-        recheck_resolution: dense re-check step of the returned path (rad, L-inf), at most 0.01.
+        recheck_resolution: dense re-check step of the returned path (rad, L-inf), at most 0.01; with ``certify``
+            also the shortcutter's step and, halved, the repair's.
+        certify: prove the returned path free between its waypoints (see the module docstring); False: the
+            dense re-check at ``recheck_resolution`` only, which can miss a contact between its states.
         simplifier: "auto" | "shortcut" | "ompl" | "none".
         restart: for planners that stop at their first solution, start a fresh search every ``restart``
             seconds until ``time_limit`` (the run time of RRT-style planners is heavy-tailed); None: never.
@@ -106,6 +112,7 @@ class PlannerConfig:
     sigma_min_margin: float | None = None
     seed: int | None = None
     recheck_resolution: float = 0.01
+    certify: bool = True
     simplifier: str = "auto"
     restart: float | None = None
 
@@ -676,7 +683,7 @@ class SamplingPlanner:
         ``capped`` the safety caps that fired before it."""
         cfg = self.config
         t2 = time.perf_counter()
-        check = self.checker.check_path(path, cfg.recheck_resolution)
+        check = self._final_check(path)
         repaired = 0
         if not check.ok:
             path, repaired, check, repair_capped = self._repair(path, fine_ok)
@@ -691,8 +698,9 @@ class SamplingPlanner:
         if check.ok:
             reason = note if repaired == 0 else f"{note}; {repaired} segment(s) re-planned at the fine resolution"
         else:
+            what = "certification" if cfg.certify else f"dense re-check at {cfg.recheck_resolution} rad"
             reason = (
-                f"dense re-check at {cfg.recheck_resolution} rad failed on segment {check.first_bad_index} "
+                f"{what} failed on segment {check.first_bad_index} "
                 f"at q={np.round(check.first_bad_q, 4).tolist() if check.first_bad_q is not None else None} "
                 f"(pairs {check.pairs})"
             )
@@ -713,6 +721,12 @@ class SamplingPlanner:
             capped=capped,
         )
 
+    def _final_check(self, path: np.ndarray) -> PathCheck:
+        """The check a returned path must pass: certified, or the dense re-check (``config.certify``)."""
+        if self.config.certify:
+            return self.checker.certify_path(path)
+        return self.checker.check_path(path, self.config.recheck_resolution)
+
     def _repair(self, path: np.ndarray, fine_ok, rounds: int = 2) -> tuple[np.ndarray, int, object, bool]:
         """Re-plan every segment that fails the fine check with RRTConnect, checking motions at half the
         re-check resolution (its states differ from the re-check's, so a grazing contact can slip through
@@ -725,11 +739,18 @@ class SamplingPlanner:
         repaired = 0
         check = None
         capped = False
+        if cfg.certify:
+
+            def segment_ok(a: np.ndarray, b: np.ndarray) -> bool:
+                return self.checker.certify_path(np.vstack([a, b])).ok
+
+        else:
+            segment_ok = fine_ok
         for _ in range(rounds):
             out = [path[0]]
             for i in range(path.shape[0] - 1):
                 a, b = path[i], path[i + 1]
-                if fine_ok(a, b):
+                if segment_ok(a, b):
                     out.append(b)
                     continue
                 holder = None
@@ -751,7 +772,7 @@ class SamplingPlanner:
                 out.extend(sub[1:])
                 repaired += 1
             path = np.array(out)
-            check = self.checker.check_path(path, cfg.recheck_resolution)
+            check = self._final_check(path)
             if check.ok:
                 break
         return path, repaired, check, capped

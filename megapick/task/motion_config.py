@@ -24,6 +24,8 @@ class MotionConfig:
             tracks its trajectory within ~1 mm, and a path planned to graze the wall touched it (assignment 2,
             seed 14). The table is not padded: the fingertips stop 3 mm above it at a grasp.
         check_resolution: joint-space resolution of path and timed-trajectory re-checks (rad).
+        certify_paths: the free moves' paths are proven collision-free between their waypoints
+            (``PlannerConfig.certify``), not only checked every ``check_resolution``.
         recheck_rate: rate at which timed trajectories are sampled for the re-check (Hz).
         target_keepout: blocks within this xy distance of the target are the stack below it, left out of the
             world for the place descent and the retreat (m).
@@ -61,6 +63,7 @@ class MotionConfig:
     block_padding: float = 0.003
     static_padding: float = 0.01
     check_resolution: float = 0.01
+    certify_paths: bool = True
     recheck_rate: float = 100.0
     target_keepout: float = 0.03
     simplify_time: float = 10.0

@@ -168,6 +168,7 @@ class SamplingStrategy(PickAndPlaceStrategy):
             resolution=self.config.check_resolution,
             range=self.config.planner_range,
             sigma_min_margin=margin,
+            certify=self.config.certify_paths,
         )
         seed = query_seed(self.seed, self.queries)
         self.queries += 1

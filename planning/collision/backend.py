@@ -50,3 +50,12 @@ class CollisionBackend(Protocol):
         """Smallest distance (m) at ``q`` (n,) over the pairs ``selected`` (indices into ``model.pairs``,
         at least one)."""
         ...
+
+    def pair_distances(self, q: np.ndarray, selected: np.ndarray) -> np.ndarray:
+        """Distance (m) of each pair ``selected`` (k,) (indices into ``model.pairs``) at ``q`` (n,); 0 or
+        negative for a pair in contact."""
+        ...
+
+    def pair_distance_bounds(self, q: np.ndarray, selected: np.ndarray) -> np.ndarray:
+        """Lower bounds, cheaper to compute, of :meth:`pair_distances` (the same when the backend has none)."""
+        ...

@@ -3,6 +3,9 @@
 Checks call ``pinocchio.computeCollisions`` (stop at the first collision) behind a broad phase (pinocchio's
 ``BroadPhaseManager_NaiveCollisionManager``: every pair of world AABBs is compared, which for the 20-30
 geometries here is cheaper than maintaining coal's dynamic AABB tree; see ``docs/planning-benchmarks.md``).
+Distances for certified paths (:meth:`CoalBackend.pair_distance_bounds`) are asked of a copy of the
+model whose meshes are replaced by their convex hulls: GJK on hulls takes about a microsecond a pair where
+coal's mesh distance takes 0.1-1 ms, and a hull's distance never exceeds its mesh's.
 Padding is coal's ``security_margin`` on the pairs that involve an obstacle; with padding the broad phase
 is off (it would ignore the margin) and the pairs are checked one by one. Certified robot self pairs (see
 :mod:`planning.collision.certificates`) are switched off in the fast query and looked up in their tables.
@@ -10,14 +13,20 @@ is off (it would ignore the margin) and the pairs are checked one by one. Certif
 
 from __future__ import annotations
 
+import weakref
+
+import coal
 import numpy as np
 import pinocchio as pin
 
 from planning.collision.certificates import PairCertificate, certify_self_pairs
 from planning.collision.model import CollisionModel
+from planning.collision.shapes import convex_hull_geometry
 from planning.robot import RobotModel
 
 __all__ = ["CoalBackend"]
+
+_HULLS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # RobotModel -> {geometry index: hull}
 
 
 class CoalBackend:
@@ -52,6 +61,7 @@ class CoalBackend:
         self._gm, self._gd, self._gd_fast, self._pairs = gm, gd, gd_fast, model.pairs
         self.certificates = certs
         self._certs_open = [(k, c) for k, c in certs if not c.always_free]  # the ones a query must look up
+        self._hulls: tuple[pin.GeometryModel, pin.GeometryData] | None = None  # built on the first bound asked
         self._manager = None
         if self.broadphase and self.padding == 0.0:
             self._manager = pin.BroadPhaseManager_NaiveCollisionManager(robot.model, gm, gd_fast)
@@ -95,3 +105,30 @@ class CoalBackend:
         pin.computeDistances(self.robot.model, self.robot.data, self._gm, self._gd, q)
         res = self._gd.distanceResults
         return float(min(res[k].min_distance for k in selected))
+
+    def pair_distances(self, q: np.ndarray, selected: np.ndarray) -> np.ndarray:
+        """Distance (m) of each pair ``selected`` (k,) at ``q`` (n,) (0 or negative in contact)."""
+        gm, gd = self._gm, self._gd
+        pin.updateGeometryPlacements(self.robot.model, self.robot.data, gm, gd, q)
+        return np.array([pin.computeDistance(gm, gd, int(k)).min_distance for k in selected], dtype=float)
+
+    def pair_distance_bounds(self, q: np.ndarray, selected: np.ndarray) -> np.ndarray:
+        """Distances (m) between the convex hulls of each pair ``selected`` (k,) at ``q`` (n,): lower bounds of
+        :meth:`pair_distances`."""
+        if self._hulls is None:
+            gm = self._gm.copy()
+            robot_hulls = _HULLS.setdefault(self.robot, {})  # the robot's own meshes: once per robot
+            n_robot = len(self.robot.geom_model.geometryObjects)
+            for k, go in enumerate(gm.geometryObjects):
+                if not isinstance(go.geometry, coal.BVHModelBase):
+                    continue
+                if k < n_robot and k in robot_hulls:
+                    go.geometry = robot_hulls[k]
+                    continue
+                go.geometry = convex_hull_geometry(np.array(go.geometry.vertices(), dtype=float))
+                if k < n_robot:
+                    robot_hulls[k] = go.geometry
+            self._hulls = (gm, pin.GeometryData(gm))
+        gm, gd = self._hulls
+        pin.updateGeometryPlacements(self.robot.model, self.robot.data, gm, gd, q)
+        return np.array([pin.computeDistance(gm, gd, int(k)).min_distance for k in selected], dtype=float)

@@ -138,3 +138,16 @@ class FclBackend:
             d = fcl.distance(self._objs[i], self._objs[j], self._dreq, fcl.DistanceResult())
             best = min(best, float(d))
         return best
+
+    def pair_distances(self, q: np.ndarray, selected: np.ndarray) -> np.ndarray:
+        """Distance (m) of each pair ``selected`` (k,) at ``q`` (n,) (0 or negative in contact)."""
+        self._update(q)
+        out = np.empty(len(selected))
+        for n, k in enumerate(selected):
+            i, j = self._pairs[int(k)]
+            out[n] = fcl.distance(self._objs[i], self._objs[j], self._dreq, fcl.DistanceResult())
+        return out
+
+    def pair_distance_bounds(self, q: np.ndarray, selected: np.ndarray) -> np.ndarray:
+        """The exact distances (this backend has no cheaper bound)."""
+        return self.pair_distances(q, selected)

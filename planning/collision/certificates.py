@@ -31,7 +31,10 @@ __all__ = [
     "CERT_TARGET",
     "PairCertificate",
     "certify_self_pairs",
+    "geometry_points",
+    "max_line_distance",
     "pair_certificate",
+    "revolute_axis",
 ]
 
 CERT_TARGET = 0.0025  # m: half-cell motion bound per joint (cell widths are chosen for it)
@@ -43,7 +46,7 @@ _TWO_PI = 2.0 * math.pi
 _CERTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # RobotModel -> {(name_a, name_b): cert}
 
 
-def _geometry_points(g: pin.GeometryObject) -> tuple[np.ndarray, float]:
+def geometry_points(g: pin.GeometryObject) -> tuple[np.ndarray, float]:
     """Points (k, 3) in the geometry's joint frame and a radius (m) such that the geometry lies within
     ``radius`` of their convex hull (vertices for meshes and convex shapes, a bounding sphere otherwise)."""
     geo = g.geometry
@@ -58,7 +61,7 @@ def _geometry_points(g: pin.GeometryObject) -> tuple[np.ndarray, float]:
     return pts @ M.rotation.T + M.translation, rad
 
 
-def _max_line_distance(pts: np.ndarray, rad: float, origin: np.ndarray, axis: np.ndarray) -> float:
+def max_line_distance(pts: np.ndarray, rad: float, origin: np.ndarray, axis: np.ndarray) -> float:
     """Largest distance (m) of the points (k, 3), grown by ``rad``, to the line through ``origin`` along ``axis``."""
     rel = pts - origin
     perp = rel - np.outer(rel @ axis, axis)
@@ -70,7 +73,7 @@ def _max_point_distance(pts: np.ndarray, rad: float, origin: np.ndarray) -> floa
     return float(np.max(np.linalg.norm(pts - origin, axis=1)) + rad)
 
 
-def _revolute_axis(model: pin.Model, j: int) -> np.ndarray | None:
+def revolute_axis(model: pin.Model, j: int) -> np.ndarray | None:
     """Unit axis (3,) of joint j in its own frame when it is a 1-dof rotation about an axis through the
     joint frame's origin (periodic in 2 pi), else None."""
     jm = model.joints[j]
@@ -113,21 +116,21 @@ class PairCertificate:
     def __init__(self, robot: RobotModel, ga: pin.GeometryObject, gb: pin.GeometryObject, chain: list[int]):
         model = robot.model
         self.cols = [int(model.joints[j].idx_q) for j in chain]
-        pa, ra = _geometry_points(ga)  # in the frame of joint ga.parentJoint (upstream)
-        pb, rb = _geometry_points(gb)  # in the frame of joint gb.parentJoint (downstream)
+        pa, ra = geometry_points(ga)  # in the frame of joint ga.parentJoint (upstream)
+        pb, rb = geometry_points(gb)  # in the frame of joint gb.parentJoint (downstream)
         radii = []
         for k, j in enumerate(chain):
-            axis = _revolute_axis(model, j)
+            axis = revolute_axis(model, j)
             Mj = model.jointPlacements[j]
             if len(chain) == 1:
-                r_a = _max_line_distance(pa, ra, Mj.translation, Mj.rotation @ axis)
-                r_b = _max_line_distance(pb, rb, np.zeros(3), axis)
+                r_a = max_line_distance(pa, ra, Mj.translation, Mj.rotation @ axis)
+                r_b = max_line_distance(pb, rb, np.zeros(3), axis)
             elif k == 0:  # axis fixed to A; B is one more joint away
-                r_a = _max_line_distance(pa, ra, Mj.translation, Mj.rotation @ axis)
+                r_a = max_line_distance(pa, ra, Mj.translation, Mj.rotation @ axis)
                 off = float(np.linalg.norm(model.jointPlacements[chain[1]].translation))
                 r_b = _max_point_distance(pb, rb, np.zeros(3)) + off
             else:  # axis fixed to B; A is one more joint away
-                r_b = _max_line_distance(pb, rb, np.zeros(3), axis)
+                r_b = max_line_distance(pb, rb, np.zeros(3), axis)
                 r_a = _max_point_distance(pa, ra, model.jointPlacements[chain[0]].translation) + float(
                     np.linalg.norm(Mj.translation)
                 )
@@ -226,7 +229,7 @@ def pair_certificate(robot: RobotModel, ga: pin.GeometryObject, gb: pin.Geometry
         chain = _chain(robot.model, ga.parentJoint, gb.parentJoint)
         # primitive pairs cost about as much to check as a table look-up: only pairs with a mesh are certified
         mesh = isinstance(ga.geometry, coal.BVHModelBase) or isinstance(gb.geometry, coal.BVHModelBase)
-        ok = mesh and bool(chain) and all(_revolute_axis(robot.model, j) is not None for j in chain)
+        ok = mesh and bool(chain) and all(revolute_axis(robot.model, j) is not None for j in chain)
         cert = PairCertificate(robot, ga, gb, chain) if ok else None
         if cert is not None and not cert.usually_near():
             cert = None

@@ -3,7 +3,8 @@
 A :class:`CollisionChecker` joins a :class:`~planning.collision.world.CollisionWorld` with a
 :class:`planning.robot.RobotModel`'s collision geometry and answers, for a joint configuration ``q`` (rad,
 shape ``(n,)``): in collision or not, which pairs collide, the minimum distance, and whether a densely
-interpolated path is free. It keeps the :class:`~planning.collision.model.CollisionModel` up to date with
+interpolated path is free, or whether it is proven free everywhere between its waypoints
+(:meth:`CollisionChecker.certify_path`). It keeps the :class:`~planning.collision.model.CollisionModel` up to date with
 the world, the attached objects and the allowed pairs, and hands the queries to its backend (see
 :mod:`planning.collision.backend`).
 """
@@ -18,7 +19,9 @@ import numpy as np
 
 from planning.collision.backend import BACKENDS, CollisionBackend
 from planning.collision.backend_coal import CoalBackend
+from planning.collision.certified_path import CERT_MAX_QUERIES, certify_segment
 from planning.collision.model import Attachment, CollisionModel, build_collision_model
+from planning.collision.motion_bound import pair_motion_bounds
 from planning.collision.path_check import PathCheck, densify
 from planning.collision.world import AttachedShape, CollisionWorld, validated_pose, validated_size
 from planning.errors import PlanningError
@@ -160,6 +163,7 @@ class CollisionChecker:
         self._queries.build(model)
         self._model: CollisionModel = model
         self._certs = self._queries.certificates
+        self._bounds: np.ndarray | None = None  # pair motion bounds, computed on the first certify_path
         self._world_version = self.world.version
         self._dirty = False
         log.debug(
@@ -273,6 +277,65 @@ class CollisionChecker:
                 pairs = self.colliding_pairs(q) if self.robot.within_limits(q) else []
                 return PathCheck(ok=False, first_bad_index=int(seg[k]), first_bad_q=q.copy(), checks=k + 1, pairs=pairs)
         return PathCheck(ok=True, first_bad_index=-1, first_bad_q=None, checks=len(states))
+
+    def certify_path(self, path: np.ndarray, max_queries: int = CERT_MAX_QUERIES) -> PathCheck:
+        """Prove every state of the piecewise-linear path free, between its waypoints too (see
+        :mod:`planning.collision.certified_path`): waypoints within the limits and collision-free, and each
+        segment certified by conservative advancement on the pairs' distances.
+
+        Args:
+            path: (k, n) waypoints.
+            max_queries: measured states per segment before a segment is given up as not certified.
+
+        Returns:
+            ``ok`` only when the whole path is proven free; otherwise the first segment that is not, the state
+            where its proof stopped and the pairs too close there. ``checks`` counts the states measured.
+        """
+        path = np.asarray(path, dtype=float)
+        if path.ndim != 2 or path.shape[1] != self.robot.n or not np.all(np.isfinite(path)):
+            raise PlanningError(f"path must be a finite (k, {self.robot.n}) array, got shape {path.shape}")
+        self._ensure()
+        if self._bounds is None:
+            self._bounds = pair_motion_bounds(self.robot, self._model)
+            self._margins = np.where(self._model.world_pair, self.padding, 0.0)
+        valid = self.validity_function()
+        owners, pairs = self._model.owners, self._model.pairs
+        checks = 0
+        t0 = time.perf_counter()
+        try:
+            for i, q in enumerate(path):
+                checks += 1
+                if not valid(q):
+                    bad = self.colliding_pairs(q) if self.robot.within_limits(q) else []
+                    return PathCheck(
+                        ok=False, first_bad_index=max(i - 1, 0), first_bad_q=q.copy(), checks=checks, pairs=bad
+                    )
+                if i == 0:
+                    continue
+                a = path[i - 1]
+                cert = certify_segment(
+                    self._queries.pair_distance_bounds,
+                    self._queries.pair_distances,
+                    self._bounds,
+                    self._margins,
+                    a,
+                    q,
+                    max_queries=max_queries,
+                )
+                checks += cert.queries
+                self.checks += cert.queries
+                if not cert.ok:
+                    close = sorted({(owners[pairs[k][0]], owners[pairs[k][1]]) for k in cert.pairs})
+                    return PathCheck(
+                        ok=False,
+                        first_bad_index=i - 1,
+                        first_bad_q=a + cert.t * (q - a),
+                        checks=checks,
+                        pairs=close,
+                    )
+        finally:
+            self.check_time += time.perf_counter() - t0
+        return PathCheck(ok=True, first_bad_index=-1, first_bad_q=None, checks=checks)
 
     @property
     def num_pairs(self) -> int:

@@ -94,6 +94,11 @@ def _coal_convex(vertices: np.ndarray) -> coal.ConvexBase:
     return bvh.convex
 
 
+def convex_hull_geometry(vertices: np.ndarray) -> coal.ConvexBase:
+    """coal's convex hull of the points (k, 3) (m)."""
+    return _coal_convex(vertices)
+
+
 def coal_geometry(shape: ShapeDescription) -> coal.CollisionGeometry:
     """The coal geometry of ``shape`` (a convex shape becomes coal's convex hull of its vertices)."""
     return build_geometry(shape, coal, _coal_convex, _coal_mesh)

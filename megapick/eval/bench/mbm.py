@@ -43,6 +43,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--restart", type=float, default=None, help="restart first-solution planners every S seconds")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--no-certify",
+        dest="certify",
+        action="store_false",
+        help="return paths densely re-checked at 0.01 rad instead of certified free between their waypoints",
+    )
+    parser.add_argument(
+        "--verify",
+        type=float,
+        default=None,
+        metavar="RES",
+        help="re-check every solved path at RES rad (e.g. 0.001) with a fresh checker, outside the timed call",
+    )
     parser.add_argument("--json", type=Path, default=None, help="write the results here")
     parser.add_argument(
         "--checkers",
@@ -87,6 +100,7 @@ def _summary(rows: list[dict]) -> dict:
         "recheck_failures": sum(r["status"] == "recheck_failed" for r in valid),
         "repaired": sum(r["repaired"] > 0 for r in solved),
         "timeouts": sum(r["status"] == "timeout" for r in valid),
+        "verify_failures": sum(r["verified"] is False for r in solved),
     }
 
 
@@ -161,6 +175,8 @@ def run(args: argparse.Namespace) -> int:
         "restart": args.restart,
         "simplify_steps": args.simplify_steps,
         "simplify_time": args.simplify_time,
+        "certify": args.certify,
+        "verify_resolution": args.verify,
         "planners": {},
         "loadavg_start": list(os.getloadavg()),
     }
@@ -185,8 +201,12 @@ def run(args: argparse.Namespace) -> int:
                     simplify_steps=args.simplify_steps,
                     simplify_time=args.simplify_time,
                     seed=args.seed,
+                    certify=args.certify,
                 )
                 res = planner.plan(p.start, p.goal)
+                verified = None
+                if args.verify is not None and res.ok:
+                    verified = CollisionChecker(robot, p.world).check_path(res.path, args.verify).ok
                 valid = res.status.value not in ("start_invalid", "goal_invalid")
                 if not valid:
                     invalid_reasons[p.name] = res.reason
@@ -205,6 +225,7 @@ def run(args: argparse.Namespace) -> int:
                         "checks": res.checks,
                         "repaired": res.repaired,
                         "reason": res.reason,
+                        "verified": verified,
                     }
                 )
                 bar.advance(task)
@@ -229,6 +250,7 @@ def run(args: argparse.Namespace) -> int:
                     e["check_median_ms"],
                     f"{e['raw_length_median']:.2f} -> {e['length_median']:.2f}",
                     e["recheck_failures"],
+                    "-" if args.verify is None else e["verify_failures"],
                 ]
             )
         print_table(
@@ -245,6 +267,7 @@ def run(args: argparse.Namespace) -> int:
                 "check ms med",
                 "length L2 raw -> simplified",
                 "re-check failures",
+                "colliding at --verify",
             ],
             table,
         )
