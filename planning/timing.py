@@ -18,11 +18,15 @@
    down and running TOPP-RA again (at most ``max_retries`` times); either way the final trajectory is
    sampled at 1 kHz again. A trajectory is returned with status OK only once verified; otherwise the status
    says why;
-4. with a ``checker`` the timed path is collision-checked (states <= 0.01 rad apart). When it collides, the
-   piecewise-linear path around that place is re-checked at 0.001 rad: if the geometric path itself collides
-   there (it was checked only every 0.01 rad) the result is FAILED at once with that reason (retiming cannot
-   fix a path that grazes an obstacle); otherwise the path is re-timed with knots twice as dense (at most
-   twice) so that the spline hugs the checked segments more tightly.
+4. with a ``checker`` the timed path is proven collision-free (``certify``, the default): the spline TOPP-RA
+   follows is cut at its knots, and further inside knot intervals until each piece stays within
+   ``CURVE_DEVIATION`` rad (per joint) of its chord (a cubic's distance from its chord is at most
+   ``max |q''| h^2 / 8``), and the chords are certified with that deviation added to every pair's margin
+   (:meth:`~planning.collision.CollisionChecker.certify_curve`). Without ``certify`` the timed path is checked
+   at states <= 0.01 rad apart, and where it collides the piecewise-linear path around that place is re-checked
+   at 0.001 rad: if the geometric path itself collides there the result is FAILED at once with that reason
+   (retiming cannot fix a path that grazes an obstacle). Either way a timed path that fails is re-timed with
+   knots twice as dense (at most twice) so that the spline hugs the checked segments more tightly.
 
 Trajectories start and end at rest. ``point_to_point`` uses Ruckig (jerk-limited, state to state; the offline
 edition cannot do intermediate waypoints).
@@ -47,6 +51,8 @@ if TYPE_CHECKING:
     from planning.robot import RobotModel
 
 log = logging.getLogger(__name__)
+
+CURVE_DEVIATION = 2e-4  # rad per joint: a certified timed path's pieces stay this close to their chords
 
 __all__ = ["Limits", "TimingResult", "TimingStatus", "deviation", "point_to_point", "retime", "verify", "violations"]
 
@@ -302,6 +308,35 @@ def _nearest_segment(path: np.ndarray, q: np.ndarray) -> int:
     return int(np.argmin(np.linalg.norm(q - (a + t[:, None] * d), axis=1)))
 
 
+def curve_pieces(spline: Any, s: np.ndarray, deviation: float = CURVE_DEVIATION) -> tuple[np.ndarray, np.ndarray]:
+    """Knots of the geometric spline TOPP-RA follows, dense enough that each piece between consecutive knots
+    stays within ``deviation`` (rad, per joint) of its chord.
+
+    On a knot interval of length h the cubic's second derivative is linear, so its largest magnitude is at an
+    end and the curve lies within ``max |q''| h^2 / 8`` of the chord; intervals above ``deviation`` are cut into
+    equal parts until each part is below it.
+
+    Args:
+        spline: the spline over ``s`` (``spline(s, 2)`` is its second derivative).
+        s: (k,) its knots.
+        deviation: the bound to reach (rad).
+
+    Returns:
+        (knots (m, n) on the curve, in order; deviation bound of each piece (m - 1, n)).
+    """
+    d2 = np.abs(np.asarray(spline(s, 2), dtype=float).reshape(s.shape[0], -1))
+    h = np.diff(s)
+    bulge = np.max(np.maximum(d2[:-1], d2[1:]), axis=1) * h * h / 8.0
+    parts = np.maximum(1, np.ceil(np.sqrt(bulge / deviation) - 1e-12)).astype(int)
+    piece = np.repeat(np.arange(h.shape[0]), parts)
+    frac = (np.arange(piece.shape[0]) - np.repeat(np.cumsum(parts) - parts, parts)) / np.repeat(parts, parts)
+    ss = np.concatenate([s[piece] + h[piece] * frac, s[-1:]])
+    q = np.asarray(spline(ss), dtype=float).reshape(ss.shape[0], -1)
+    d2 = np.abs(np.asarray(spline(ss, 2), dtype=float).reshape(ss.shape[0], -1))
+    hh = np.diff(ss)
+    return q, np.maximum(d2[:-1], d2[1:]) * (hh * hh)[:, None] / 8.0
+
+
 def _timed_states(trajectory: Trajectory, step: float = 0.01) -> np.ndarray:
     """The 1 kHz samples of ``trajectory`` thinned to those where some joint has moved ``step`` rad (L-inf,
     summed along the samples) since the last kept one, first and last kept; ``check_path`` interpolates
@@ -330,6 +365,7 @@ def retime(
     max_retries: int = 4,
     time_scaling_max: float = 0.05,
     checker: CollisionChecker | None = None,
+    certify: bool = True,
 ) -> TimingResult:
     """Time-optimal retiming of a joint path with TOPP-RA, verified at 1 kHz.
 
@@ -347,6 +383,8 @@ def retime(
         time_scaling_max: an excess up to this fraction is removed by a uniform time scaling instead of a
             re-run (0 re-runs TOPP-RA on every excess beyond ``tolerance``, as before).
         checker: when given, the timed trajectory is also collision-checked (see the module docstring).
+        certify: with a checker, prove the timed path free (see the module docstring); False: check it at
+            states 0.01 rad apart.
     """
     t0, c0 = time.perf_counter(), time.process_time()
     res = _retime(
@@ -370,7 +408,11 @@ def retime(
     retimes = 0
     for _ in range(3):
         tc, cc = time.perf_counter(), time.process_time()
-        check = checker.check_path(_timed_states(res.trajectory), 0.01)
+        if certify:
+            knots, _ = _densify(path, step)
+            check = checker.certify_curve(*curve_pieces(*_spline(knots)))
+        else:
+            check = checker.check_path(_timed_states(res.trajectory), 0.01)
         check_time += time.perf_counter() - tc
         check_cpu += time.process_time() - cc
         if check.ok:
@@ -386,6 +428,11 @@ def retime(
                 collision_retimes=retimes,
             )
         bad = f"timed path collides ({check.pairs}) near sample {check.first_bad_index} with knots every {step} rad"
+        if certify:
+            bad = (
+                f"timed path not proven free ({check.pairs or 'too close for too long'}) on piece "
+                f"{check.first_bad_index} with knots every {step} rad"
+            )
         # does the checked polyline itself collide there, between its 0.01 rad checks?
         tc, cc = time.perf_counter(), time.process_time()
         i = _nearest_segment(path, check.first_bad_q)

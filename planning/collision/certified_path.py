@@ -5,9 +5,11 @@ along ``q(t) = a + t (b - a)``, ``t`` in [0, 1], the points of a pair's two geom
 by at most ``v = bound @ |b - a|`` (m per unit of ``t``). A pair ``d`` apart at ``q(t)`` (beyond its
 margin) is therefore free up to ``t + d / v``; it is measured again there. Each pair keeps its own clock, so
 a pair far from everything is measured once per segment and a pair that passes close gets as many distance
-queries as its clearance asks for. A pair closer than its margin plus ``CERT_CLEARANCE`` at a measured
-state, or a segment that needs more than ``max_queries`` measurements, is not certified: the segment is
-reported as the first one that fails, at that state.
+queries as its clearance asks for. A proven pair stays more than its margin plus half ``CERT_CLEARANCE``
+apart everywhere; a pair closer than its margin plus ``CERT_CLEARANCE`` at a measured state, or a segment
+that needs more than ``max_queries`` measurements, is not certified: the segment is reported as the first one
+that fails, at that state. (Asking the measured states for more than the proof needs ends every approach to
+contact after finitely many steps: with equal thresholds the steps shrink towards the contact without end.)
 
 Any lower bound of a pair's distance serves the proof. The checker passes two: a cheap one (distances
 between convex hulls of the meshes, a microsecond a pair, never more than the true distance up to the
@@ -32,12 +34,14 @@ __all__ = [
     "SegmentCertificate",
     "certify_motion",
     "certify_segment",
+    "certify_sweep",
 ]
 
-CERT_CLEARANCE = 1e-5  # m: a pair must keep this much beyond its margin at every measured state
+CERT_CLEARANCE = 1e-5  # m: a pair must keep this much beyond its margin at every measured state (half of it between)
 CERT_REL = 1e-5  # relative error allowed for a distance solver (coal's GJK: about 2e-6 at 1.5 m, measured)
 CERT_MAX_QUERIES = 2000  # measured states per segment before it is given up as not certified
 CERT_EXACT_BELOW = 1e-3  # m: a lower bound this close to the margin is replaced by the exact distance
+SWEEP_WINDOW = 32  # pieces a sweep's proof may reach past the measured state (a longer proof is renewed there)
 CERT_LOOKAHEAD = 0.02  # a measured state also re-measures the pairs whose proof ends this soon after it (in t)
 
 
@@ -124,7 +128,7 @@ def certify_motion(
     """
     moving = np.flatnonzero(speed > 0.0)
     clock = np.zeros(len(moving))  # each moving pair is proven free up to its clock
-    need = margins[moving] + CERT_CLEARANCE
+    need = margins[moving] + CERT_CLEARANCE / 2  # proven: the pair stays this far apart
     queries = dist_queries = 0
     while True:
         t = float(clock.min()) if len(clock) else length
@@ -148,8 +152,8 @@ def certify_motion(
         if exact is not None and np.any(low):
             gap[low] = exact(q, moving[due[low]]) * (1.0 - CERT_REL) - need[due[low]]
             dist_queries += int(low.sum())
-        if np.any(gap <= 0.0):
-            close = tuple(int(k) for k in moving[due[gap <= 0.0]])
+        if np.any(gap <= CERT_CLEARANCE / 2):
+            close = tuple(int(k) for k in moving[due[gap <= CERT_CLEARANCE / 2]])
             return SegmentCertificate(
                 ok=False,
                 t=t,
@@ -159,3 +163,95 @@ def certify_motion(
                 reason=f"closer than the margin plus {CERT_CLEARANCE * 1e3:.2g} mm at t={t:.6f}",
             )
         clock[due] = t + gap / speed[moving[due]]
+
+
+def certify_sweep(
+    distances: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    exact: Callable[[np.ndarray, np.ndarray], np.ndarray] | None,
+    bounds: np.ndarray,
+    margins: np.ndarray,
+    states: np.ndarray,
+    deviation: np.ndarray,
+    max_queries: int = 2 * CERT_MAX_QUERIES,
+    lookahead: float = 0.5,
+) -> SegmentCertificate:
+    """Prove free a motion that stays within ``deviation`` of the polyline through ``states`` (a curve given
+    by its knots, such as a spline through them), in one sweep that carries every pair's proof across pieces.
+
+    Along the polyline, pair p's geometries approach each other by at most ``bounds[p] @ |dq|`` summed over
+    the pieces travelled (the per-joint variation, so each piece counts with its own direction); on piece i
+    the curve may be ``deviation[i]`` (per joint) off the polyline, which brings the pair closer by at most
+    ``bounds[p] @ deviation[i]``, added to the distance it must keep there.
+
+    Args:
+        distances, exact: as for :func:`certify_segment`.
+        bounds: (p, n) displacement bounds.
+        margins: (p,) distances to keep (m).
+        states: (k, n) knots, k >= 2.
+        deviation: (k - 1, n) largest distance per joint of the curve from each piece (rad), >= 0.
+        max_queries: measured states before giving up.
+        lookahead: a measured state also re-measures the pairs whose proof ends within this many pieces.
+
+    Returns:
+        The certificate; ``t`` is the position along the knots (piece index plus fraction).
+    """
+    states = np.asarray(states, dtype=float)
+    k = states.shape[0]
+    step = np.abs(np.diff(states, axis=0))  # (k-1, n)
+    slope_all = bounds @ step.T  # (p, k-1): approach per piece
+    moving = np.flatnonzero(slope_all.max(axis=1) > 0.0) if k > 1 else np.zeros(0, dtype=int)
+    slope = slope_all[moving]
+    level = np.concatenate([np.zeros((len(moving), 1)), np.cumsum(slope, axis=1)], axis=1)  # (m, k)
+    need = margins[moving, None] + CERT_CLEARANCE / 2 + bounds[moving] @ np.asarray(deviation, dtype=float).T
+    end = float(k - 1)
+    clock = np.zeros(len(moving))
+    queries = dist_queries = 0
+    while True:
+        u = float(clock.min()) if len(clock) else end
+        if u >= end:
+            return SegmentCertificate(ok=True, t=end, pairs=(), queries=queries, distance_queries=dist_queries)
+        if queries >= max_queries:
+            return SegmentCertificate(
+                ok=False,
+                t=u,
+                pairs=(),
+                queries=queries,
+                distance_queries=dist_queries,
+                reason=f"not certified within {max_queries} measured states (the path stays this close to contact)",
+            )
+        i = min(int(u), k - 2)
+        q = states[i] + (u - i) * (states[i + 1] - states[i])
+        due = np.flatnonzero(clock <= u + lookahead)
+        dist = distances(q, moving[due]) * (1.0 - CERT_REL)
+        queries += 1
+        dist_queries += len(due)
+        low = dist - need[due, i] <= CERT_EXACT_BELOW
+        if exact is not None and np.any(low):
+            dist[low] = exact(q, moving[due[low]]) * (1.0 - CERT_REL)
+            dist_queries += int(low.sum())
+        bad = dist - need[due, i] <= CERT_CLEARANCE / 2
+        if np.any(bad):
+            return SegmentCertificate(
+                ok=False,
+                t=u,
+                pairs=tuple(int(j) for j in moving[due[bad]]),
+                queries=queries,
+                distance_queries=dist_queries,
+                reason=f"closer than the margin, the curve's deviation and {CERT_CLEARANCE * 1e3:.2g} mm at t={u:.4f}",
+            )
+        # the proof of each due pair ends where travelled approach plus the piece's need reaches its distance
+        js = np.arange(i, min(i + SWEEP_WINDOW, k - 1))
+        starts = np.maximum(js, u).astype(float)  # (J,)
+        s_due = slope[due][:, js]  # (d, J)
+        lev0 = level[due, i] + (u - i) * slope[due, i]  # (d,)
+        at_start = level[due][:, js] + (starts - js)[None, :] * s_due - lev0[:, None] + need[due][:, js]
+        at_end = level[due][:, js + 1] - lev0[:, None] + need[due][:, js]
+        hit = at_end >= dist[:, None]
+        first = np.where(hit.any(axis=1), hit.argmax(axis=1), -1)
+        rows = np.arange(len(due))
+        j0 = np.maximum(first, 0)
+        v0 = at_start[rows, j0]
+        sl = s_due[rows, j0]
+        inside = starts[j0] + (dist - v0) / np.where(sl > 0, sl, 1.0)
+        new = np.where(v0 >= dist, starts[j0], inside)
+        clock[due] = np.where(first < 0, float(js[-1] + 1), np.maximum(new, u))

@@ -19,7 +19,7 @@ import numpy as np
 
 from planning.collision.backend import BACKENDS, CollisionBackend
 from planning.collision.backend_coal import CoalBackend
-from planning.collision.certified_path import CERT_MAX_QUERIES, certify_segment
+from planning.collision.certified_path import CERT_MAX_QUERIES, certify_segment, certify_sweep
 from planning.collision.model import Attachment, CollisionModel, build_collision_model
 from planning.collision.motion_bound import pair_motion_bounds
 from planning.collision.path_check import PathCheck, densify
@@ -336,6 +336,63 @@ class CollisionChecker:
         finally:
             self.check_time += time.perf_counter() - t0
         return PathCheck(ok=True, first_bad_index=-1, first_bad_q=None, checks=checks)
+
+    def certify_curve(
+        self, knots: np.ndarray, deviation: np.ndarray, max_queries: int = 2 * CERT_MAX_QUERIES
+    ) -> PathCheck:
+        """Prove free a curve through ``knots`` that stays within ``deviation`` of the polyline between them
+        (a spline, such as the path a TOPP-RA trajectory follows), in one sweep
+        (:func:`~planning.collision.certified_path.certify_sweep`).
+
+        Args:
+            knots: (k, n) the curve's knots, in its order, k >= 2.
+            deviation: (k - 1, n) largest distance per joint of the curve from each piece of the polyline (rad).
+            max_queries: measured states in all before giving up.
+
+        Returns:
+            As :meth:`certify_path`; ``first_bad_index`` is the piece where the proof stopped.
+        """
+        knots = np.asarray(knots, dtype=float)
+        n = self.robot.n
+        if knots.ndim != 2 or knots.shape[0] < 2 or knots.shape[1] != n or not np.all(np.isfinite(knots)):
+            raise PlanningError(f"knots must be a finite (k >= 2, {n}) array, got shape {knots.shape}")
+        deviation = np.asarray(deviation, dtype=float)
+        if deviation.shape != (knots.shape[0] - 1, n) or not np.all(deviation >= 0):
+            raise PlanningError(f"deviation must be a ({knots.shape[0] - 1}, {n}) array >= 0, got {deviation.shape}")
+        self._ensure()
+        if self._bounds is None:
+            self._bounds = pair_motion_bounds(self.robot, self._model)
+            self._margins = np.where(self._model.world_pair, self.padding, 0.0)
+        valid = self.validity_function()
+        for i in (0, knots.shape[0] - 1):
+            if not valid(knots[i]):
+                bad = self.colliding_pairs(knots[i]) if self.robot.within_limits(knots[i]) else []
+                return PathCheck(
+                    ok=False, first_bad_index=max(i - 1, 0), first_bad_q=knots[i].copy(), checks=1, pairs=bad
+                )
+        t0 = time.perf_counter()
+        cert = certify_sweep(
+            self._queries.pair_distance_bounds,
+            self._queries.pair_distances,
+            self._bounds,
+            self._margins,
+            knots,
+            deviation,
+            max_queries=max_queries,
+        )
+        self.check_time += time.perf_counter() - t0
+        self.checks += cert.queries
+        if cert.ok:
+            return PathCheck(ok=True, first_bad_index=-1, first_bad_q=None, checks=cert.queries)
+        owners, pairs = self._model.owners, self._model.pairs
+        i = min(int(cert.t), knots.shape[0] - 2)
+        return PathCheck(
+            ok=False,
+            first_bad_index=i,
+            first_bad_q=knots[i] + (cert.t - i) * (knots[i + 1] - knots[i]),
+            checks=cert.queries,
+            pairs=sorted({(owners[pairs[j][0]], owners[pairs[j][1]]) for j in cert.pairs}),
+        )
 
     @property
     def num_pairs(self) -> int:

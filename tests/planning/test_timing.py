@@ -170,6 +170,22 @@ class _BallChecker:
         k = int(bad[0])
         return PathCheck(False, int(seg[k]), states[k].copy(), k + 1, [("robot", "ball")])
 
+    def certify_curve(self, knots: np.ndarray, deviation: np.ndarray):
+        """The library's sweep with the joint-space distance to the ball (a state moves by at most the L1 norm
+        of its change, so every joint's bound is 1)."""
+        from planning.collision import PathCheck
+        from planning.collision.certified_path import certify_sweep
+
+        def dist(q, pairs):
+            return np.full(len(pairs), np.linalg.norm(q - self.centre) - self.radius)
+
+        cert = certify_sweep(dist, None, np.ones((1, knots.shape[1])), np.zeros(1), knots, deviation)
+        if cert.ok:
+            return PathCheck(True, -1, None, cert.queries)
+        i = min(int(cert.t), knots.shape[0] - 2)
+        q = knots[i] + (cert.t - i) * (knots[i + 1] - knots[i])
+        return PathCheck(False, i, q, cert.queries, [("robot", "ball")] if cert.pairs else [])
+
 
 def _corner() -> tuple[np.ndarray, np.ndarray, float]:
     """An L-shaped path and the timed state that cuts its corner the most (and its distance from the path)."""
@@ -184,12 +200,13 @@ def _corner() -> tuple[np.ndarray, np.ndarray, float]:
     return path, q[i], float(dist[i])
 
 
-def test_a_timed_path_that_cuts_a_corner_into_an_obstacle_is_retimed_closer_to_the_path() -> None:
+@pytest.mark.parametrize("certify", [True, False])
+def test_a_timed_path_that_cuts_a_corner_into_an_obstacle_is_retimed_closer_to_the_path(certify: bool) -> None:
     path, cut, dev = _corner()
     assert dev > 0.03
     ball = _BallChecker(cut, 0.3 * dev)  # the polyline stays dev from the centre: it is free
     assert ball.check_path(path, 0.001).ok
-    res = retime(path, LIMITS, densify=0.5, deviation_tolerance=0.3, checker=ball)
+    res = retime(path, LIMITS, densify=0.5, deviation_tolerance=0.3, checker=ball, certify=certify)
     assert res.ok, res.reason
     assert res.attempts >= 2 and res.collision_retimes >= 1  # re-timed with denser knots
     assert res.check_time > 0 and 0 <= res.check_cpu_time <= res.cpu_time
@@ -198,21 +215,22 @@ def test_a_timed_path_that_cuts_a_corner_into_an_obstacle_is_retimed_closer_to_t
     assert np.min(np.linalg.norm(q - cut, axis=1)) >= 0.3 * dev
 
 
-def test_a_path_that_itself_collides_between_its_checks_is_refused() -> None:
+@pytest.mark.parametrize("certify", [True, False])
+def test_a_path_that_itself_collides_between_its_checks_is_refused(certify: bool) -> None:
     path = np.zeros((3, 6))
     path[1, 0] = 1.0
     path[2, 0], path[2, 1] = 1.0, 1.0
     # a ball on the first leg, small enough to fall between states checked 0.05 rad apart
     ball = _BallChecker(np.array([0.525, 0, 0, 0, 0, 0]), 0.004)
     assert ball.check_path(path, 0.05).ok and not ball.check_path(path, 0.001).ok
-    res = retime(path, LIMITS, checker=ball)
+    res = retime(path, LIMITS, checker=ball, certify=certify)
     assert res.status is TimingStatus.FAILED
     assert "geometric path itself collides" in res.reason and "segment 0" in res.reason
     assert res.attempts == 1 and res.collision_retimes == 0  # no futile re-timing
     # the same ball moved 0.01 rad off the leg: the path is free at 0.001 rad and so is the timed path
     off = _BallChecker(np.array([0.525, 0, 0.01, 0, 0, 0]), 0.004)
     assert off.check_path(path, 0.001).ok
-    assert retime(path, LIMITS, checker=off).ok
+    assert retime(path, LIMITS, checker=off, certify=certify).ok
 
 
 def test_states_for_the_collision_recheck_cover_the_timed_path() -> None:

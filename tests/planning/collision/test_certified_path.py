@@ -8,8 +8,9 @@ import pinocchio as pin
 import pytest
 
 from planning.collision import CollisionChecker, CollisionWorld
-from planning.collision.certified_path import CERT_CLEARANCE, certify_segment
+from planning.collision.certified_path import CERT_CLEARANCE, certify_segment, certify_sweep
 from planning.collision.motion_bound import pair_motion_bounds
+from planning.errors import PlanningError
 from planning.robot import RobotModel
 from planning.sampling import PlannerConfig, SamplingPlanner
 
@@ -184,3 +185,33 @@ def test_planner_returns_only_certified_paths(robot: RobotModel, grazing) -> Non
     plain = SamplingPlanner(robot, CollisionChecker(robot, world), PlannerConfig(seed=1, certify=False)).plan(q0, q1)
     assert plain.ok and plain.path.shape[0] == 2
     assert not ck.check_path(plain.path, 0.0002).ok
+
+
+def test_sweep_carries_proofs_across_pieces_and_adds_the_deviation() -> None:
+    dist, bounds, margins = _one_dimensional(1.0005)  # the wall 0.5 mm past the end of the polyline
+    knots = np.linspace(0.0, 1.0, 41)[:, None]  # 40 pieces of 25 mm
+    straight = certify_sweep(dist, None, bounds, margins, knots, np.zeros((40, 1)))
+    assert straight.ok
+    assert straight.queries < 40  # far from the wall one measurement covers many pieces
+    # a curve that may stray 1 mm from its last piece could touch the wall: not proven
+    dev = np.zeros((40, 1))
+    dev[-1] = 1e-3
+    curved = certify_sweep(dist, None, bounds, margins, knots, dev)
+    assert not curved.ok and 39.0 <= curved.t <= 40.0 and curved.pairs == (0,)
+    # the same stray on the first piece, far from the wall, is harmless
+    dev = np.zeros((40, 1))
+    dev[0] = 1e-3
+    assert certify_sweep(dist, None, bounds, margins, knots, dev).ok
+
+
+def test_sweep_finds_the_contact_between_samples(robot: RobotModel, grazing) -> None:
+    q0, q1, world, _ = grazing
+    ck = CollisionChecker(robot, world)
+    knots = q0 + np.linspace(0.0, 1.0, 3)[:, None] * (q1 - q0)  # knots at the dense check's samples
+    assert ck.check_path(knots, 0.01).ok
+    cert = ck.certify_curve(knots, np.zeros((2, robot.n)))
+    assert not cert.ok and cert.first_bad_index == 0
+    free = CollisionChecker(robot, CollisionWorld())
+    assert free.certify_curve(knots, np.zeros((2, robot.n))).ok
+    with pytest.raises(PlanningError, match="deviation must be"):
+        free.certify_curve(knots, np.zeros((3, robot.n)))
