@@ -5,6 +5,7 @@ Plots (matplotlib, Agg, no global pyplot state):
 - ``joints.png``: joint positions against their limits and joint speeds against the velocity limit,
   over simulated time, with each block's span shaded;
 - ``sigma.png``: ``sigma_min`` of the tool Jacobian over time with the singularity margin;
+- ``clearance.png``: the arm's distance to the table, ledge and wall over time, the free moves marked;
 - ``timeline.png``: per-block timeline on the KPI clock (perception wall time, planning wall time,
   executed motion time, split into the motion phases the executor recorded).
 """
@@ -21,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from megapick.model.scenario import Scenario
+from megapick.run.clearance import free_move_windows
 from megapick.run.kpis import BlockRecord, RunRecord
 from megapick.run.pipeline import run_traced
 from megapick.run.traces import RunTraces
@@ -269,6 +271,46 @@ def plot_sigma(traces: RunTraces, path: Path) -> Path:
     return path
 
 
+def plot_clearance(traces: RunTraces, path: Path) -> Path:
+    """The arm's distance to the table, ledge and wall over time; the free moves (approach, transfer) drawn
+    darker, their smallest value marked, the margin they are meant to keep dashed."""
+    assert traces.clearance is not None
+    end = float(traces.t[-1]) if len(traces.t) else 0.0
+    spans = block_spans(traces.events, end if len(traces.t) else None)
+    fig = _figure(11, 4.0)
+    ax = fig.subplots()
+    _shade_blocks(ax, spans, label=True)
+    mm = traces.clearance * 1000.0
+    ax.plot(traces.t, mm, color="0.6", lw=1.0, label="distance to the table, ledge and wall")
+    free = np.zeros(len(traces.t), dtype=bool)
+    for windows in free_move_windows(traces.events, end).values():
+        for t0, t1 in windows:
+            free |= (traces.t >= t0) & (traces.t <= t1)
+    ax.plot(traces.t, np.where(free, mm, np.nan), color="C0", lw=1.5, label="during free moves")
+    m = 1000.0 * float(traces.clearance_margin)
+    ax.axhline(m, color="C3", ls="--", lw=1, label=f"{m:g} mm")
+    if free.any():
+        i = int(np.flatnonzero(free)[np.argmin(mm[free])])
+        ax.plot(traces.t[i], mm[i], "v", color="C3")
+        ax.annotate(
+            f"free moves: min {mm[i]:.1f} mm at {traces.t[i]:.1f} s",
+            (traces.t[i], mm[i]),
+            textcoords="offset points",
+            xytext=(6, -12),
+            fontsize=8,
+        )
+    finite = np.isfinite(mm)
+    if finite.any():
+        ax.set_ylim(min(0.0, float(np.min(mm[finite]))), float(np.max(mm[finite])) * 1.1 + 1.0)
+    ax.set_xlabel("simulated time (s)")
+    ax.set_ylabel("clearance (mm)")
+    ax.set_title("clearance of the arm and gripper along the executed motion", fontsize=10, pad=14)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=3, fontsize=8, frameon=False)
+    fig.savefig(path)
+    return path
+
+
 def _scaled(
     kind: str, total: float, parts: Sequence[tuple[str, float]], clock: float
 ) -> list[tuple[str, str, float, float]]:
@@ -434,6 +476,8 @@ def _summary_lines(run: RunRecord) -> list[str]:
         f"| placement error, worst placed block | {_fmt(_worst([b.placement_error_m for b in ok]), 1, 1000)} mm |",
         f"| yaw error, worst placed block | {_fmt(_worst([b.yaw_error_rad for b in ok]), 2, 180 / math.pi)} deg |",
         f"| smallest sigma_min | {_fmt(-_worst([-b.min_sigma for b in run.blocks]), 3)} |",
+        f"| smallest clearance of a free move | "
+        f"{_fmt(-_worst([-b.min_clearance_m for b in run.blocks]), 1, 1000)} mm |",
         f"| collisions | {sum(b.collisions for b in run.blocks)} |",
         f"| retries | {sum(b.retries for b in run.blocks)} |",
         "",
@@ -459,9 +503,10 @@ def _summary_lines(run: RunRecord) -> list[str]:
 def _block_lines(run: RunRecord) -> list[str]:
     head = (
         "| block | class | detected | result | KPI 1-1 (s) | planning (s) | motion (s) | KPI 1-2 (s) | KPI 2-1 (s) "
-        "| position error (mm) | yaw error (deg) | path (rad) | min sigma | stack level | collisions | retries |"
+        "| position error (mm) | yaw error (deg) | path (rad) | min sigma | min clearance (mm) | stack level "
+        "| collisions | retries |"
     )
-    lines = ["## Blocks", "", head, "|" + "---|" * 16]
+    lines = ["## Blocks", "", head, "|" + "---|" * 17]
     for b in run.blocks:
         lines.append(
             "| "
@@ -480,6 +525,7 @@ def _block_lines(run: RunRecord) -> list[str]:
                     _fmt(b.yaw_error_rad, 2, 180 / math.pi),
                     _fmt(b.path_length_rad, 2),
                     _fmt(b.min_sigma, 3),
+                    _fmt(b.min_clearance_m, 1, 1000),
                     str(b.stack_level) if b.stack_level >= 0 else "-",
                     str(b.collisions),
                     str(b.retries),
@@ -514,6 +560,8 @@ def write_report(run: RunRecord, traces: RunTraces | None, out_dir: str | Path) 
     if has_traces:
         plots["joints"] = plot_joints(traces, out / "joints.png")
         plots["sigma"] = plot_sigma(traces, out / "sigma.png")
+        if traces.clearance is not None:
+            plots["clearance"] = plot_clearance(traces, out / "clearance.png")
     if run.blocks:
         plots["timeline"] = plot_timeline(run, traces, out / "timeline.png")
     lines = _summary_lines(run) + [""] + _construction_lines(run) + _block_lines(run) + ["", "## Plots", ""]
@@ -521,8 +569,9 @@ def write_report(run: RunRecord, traces: RunTraces | None, out_dir: str | Path) 
         "timeline": "Per-block timeline (perception, planning, motion phases)",
         "joints": "Joint positions and speeds against their limits",
         "sigma": "sigma_min over time with the margin",
+        "clearance": "Clearance to the table, ledge and wall over time",
     }
-    for key in ("timeline", "joints", "sigma"):
+    for key in ("timeline", "joints", "sigma", "clearance"):
         if key in plots:
             lines += [f"### {captions[key]}", "", f"![{captions[key]}]({plots[key].name})", ""]
     if not has_traces:

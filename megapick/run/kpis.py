@@ -80,6 +80,7 @@ BLOCK_EXTRAS: tuple[str, ...] = (
     "phases",
     "brick",
     "spare",
+    "min_clearance_m",
 )
 
 _RUN_TYPES: dict[str, tuple[type, ...]] = {
@@ -157,6 +158,8 @@ class BlockRecord:
         yaw_error_rad: |yaw - target yaw| after release, modulo the class symmetry, rad.
         path_length_rad: joint-space length of the executed path (sum of |dq|), rad.
         min_sigma: smallest sigma_min of the tool Jacobian along the executed motion.
+        min_clearance_m: smallest distance of the arm and gripper to the table, ledge and wall along the block's
+            executed free moves (approach, transfer), m; NaN when it had none.
         collisions: number of unexpected contacts during the motion (robot with table, ledge, other blocks).
         retries: number of retries (re-perception after a failed step).
         stack_level: 0 on the table, 1 on one block, ... (``-1`` when not placed).
@@ -186,6 +189,7 @@ class BlockRecord:
     yaw_error_rad: float = math.nan
     path_length_rad: float = 0.0
     min_sigma: float = math.nan
+    min_clearance_m: float = math.nan
     collisions: int = 0
     retries: int = 0
     stack_level: int = -1
@@ -261,6 +265,7 @@ class BlockRecord:
             "steps": list(self.steps),
             "brick": self.brick,
             "spare": bool(self.spare),
+            "min_clearance_m": float(self.min_clearance_m),
         }
 
     @classmethod
@@ -293,6 +298,7 @@ class BlockRecord:
                 steps=[str(x) for x in d.get("steps") or ()],
                 brick=d.get("brick"),
                 spare=bool(d.get("spare", False)),
+                min_clearance_m=_f(d.get("min_clearance_m")),
             )
         except KeyError as exc:
             raise MegapickError(f"block record lacks the key {exc.args[0]!r}: {dict(d)!r}") from exc

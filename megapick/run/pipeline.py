@@ -30,6 +30,7 @@ from megapick.model.detected_block import DetectedBlock, resting_from_rotation
 from megapick.model.geometry import rot_z
 from megapick.model.scenario import Scenario
 from megapick.model.workcell import TABLE_TOP_Z
+from megapick.run.clearance import free_move_windows, static_clearance
 from megapick.run.detection_boxes import detection_boxes
 from megapick.run.executor import Executor, ExecutorConfig, StepResult, StepStatus
 from megapick.run.fault_injector import FaultInjector
@@ -284,6 +285,7 @@ class _Run:
         self._first = False  # the attempt being executed is its block's first
         self._lose_next_frame = False
         self._hide_next: str | None = None
+        self.clearance: np.ndarray | None = None  # per trace sample, measured at the end (measure_clearance)
 
     def _spawn_resting(self, bid: str) -> str:
         """The resting pose of block ``bid`` as spawned (read from the simulator)."""
@@ -769,6 +771,21 @@ class _Run:
                 self._picture(run)
         return run
 
+    def measure_clearance(self) -> None:
+        """The arm's distance to the table, ledge and wall at every trace sample, and each block's smallest over
+        its free moves (see :mod:`megapick.run.clearance`); after :meth:`finish`, on the records it returned."""
+        t, q, _, _ = self.recorder.arrays()
+        self.clearance = static_clearance(self.motion.robot, self.cell.static_boxes(), q)
+        for bid, windows in free_move_windows(self.recorder.events, float(self.cell.sim_time)).items():
+            rec = self.records.get(bid)
+            if rec is None:
+                continue
+            inside = np.zeros(len(t), dtype=bool)
+            for t0, t1 in windows:
+                inside |= (t >= t0) & (t <= t1)
+            if inside.any():
+                rec.min_clearance_m = float(self.clearance[inside].min())
+
     def _picture(self, run: RunRecord) -> None:
         """``construction.png`` in the output folder: the design beside the built structure."""
         from megapick.sim.construction_view import render_built, render_design, side_by_side
@@ -957,11 +974,12 @@ def run_traced(
     try:
         run.loop()
         record = run.finish()
+        run.measure_clearance()
     finally:
         run.close()
     record.extras["video"] = run.counters.video
     record.wall_time_s = time.perf_counter() - run.t_wall0
-    traces = run.recorder.traces()
+    traces = dataclasses.replace(run.recorder.traces(), clearance=run.clearance)
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         record.to_json(out / "kpis.json")

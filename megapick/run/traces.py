@@ -1,4 +1,4 @@
-"""What a run records over simulated time: joint traces, sigma_min and phase events.
+"""What a run records over simulated time: joint traces, sigma_min, clearance and phase events.
 
 :class:`TraceRecorder` collects samples while the executor runs; :class:`RunTraces` is the finished,
 checked arrays that the report plots and ``traces.npz`` stores.
@@ -30,6 +30,9 @@ class RunTraces:
         qd_limit: (6,) velocity limits (rad/s); ``None`` -> the URDF limits.
         sigma_margin: the singularity margin the planners keep (sigma_min units).
         joint_names: names of the 6 joints.
+        clearance: (k,) distance of the arm and gripper to the table, ledge and wall (m), measured after the
+            run (:mod:`megapick.run.clearance`); ``None``: not measured.
+        clearance_margin: the clearance the free moves are meant to keep (m), drawn in the plot.
     """
 
     t: np.ndarray
@@ -42,6 +45,8 @@ class RunTraces:
     qd_limit: np.ndarray | None = None
     sigma_margin: float = 0.02
     joint_names: tuple[str, ...] = ARM_JOINTS
+    clearance: np.ndarray | None = None
+    clearance_margin: float = 0.005
 
     def __post_init__(self) -> None:
         self.t = np.asarray(self.t, dtype=float).reshape(-1)
@@ -55,6 +60,10 @@ class RunTraces:
                 f"sigma {len(self.sigma)}"
             )
         self.events = [(float(t), str(b), str(p)) for t, b, p in self.events]
+        if self.clearance is not None:
+            self.clearance = np.asarray(self.clearance, dtype=float).reshape(-1)
+            if len(self.clearance) != k:
+                raise MegapickError(f"RunTraces clearance has {len(self.clearance)} samples for {k} times")
 
     @classmethod
     def empty(cls) -> RunTraces:
@@ -69,6 +78,7 @@ class RunTraces:
             q=self.q,
             qd=self.qd,
             sigma=self.sigma,
+            **({} if self.clearance is None else {"clearance": self.clearance}),
             event_t=np.array([e[0] for e in ev], dtype=float),
             event_block=np.array([e[1] for e in ev], dtype=str),
             event_phase=np.array([e[2] for e in ev], dtype=str),
@@ -78,7 +88,8 @@ class RunTraces:
     def load(cls, path: str | Path) -> RunTraces:
         z = np.load(path)
         ev = list(zip(z["event_t"].tolist(), z["event_block"].tolist(), z["event_phase"].tolist(), strict=True))
-        return cls(z["t"], z["q"], z["qd"], z["sigma"], ev)
+        clearance = z["clearance"] if "clearance" in z.files else None
+        return cls(z["t"], z["q"], z["qd"], z["sigma"], ev, clearance=clearance)
 
 
 @dataclass

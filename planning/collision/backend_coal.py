@@ -102,9 +102,7 @@ class CoalBackend:
 
     def min_distance(self, q: np.ndarray, selected: list[int]) -> float:
         """Smallest distance (m) at ``q`` (n,) over the pairs ``selected`` (indices into the model's pairs)."""
-        pin.computeDistances(self.robot.model, self.robot.data, self._gm, self._gd, q)
-        res = self._gd.distanceResults
-        return float(min(res[k].min_distance for k in selected))
+        return float(self.pair_distances(q, np.asarray(selected, dtype=int)).min())
 
     def pair_distances(self, q: np.ndarray, selected: np.ndarray) -> np.ndarray:
         """Distance (m) of each pair ``selected`` (k,) at ``q`` (n,) (0 or negative in contact)."""

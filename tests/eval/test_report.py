@@ -155,3 +155,23 @@ def test_planning_is_split_by_plan_phases_and_render_time_is_not_motion():
     assert sum(d for _, d in plan) == pytest.approx(2.0, abs=1e-12)
     assert [lab for lab, _ in motion] == ["approach", "lift"]  # the render time is not motion
     assert sum(d for _, d in motion) == pytest.approx(3.0, abs=1e-12)
+
+
+def test_report_plots_the_clearance_when_it_was_measured(tmp_path):
+    import dataclasses
+
+    run, traces = synthetic()
+    clearance = 0.1 + 0.05 * np.sin(traces.t)
+    traces = dataclasses.replace(traces, clearance=clearance)
+    run.blocks[0].min_clearance_m = 0.0423
+    rep = write_report(run, traces, tmp_path / "out")
+    assert set(rep.plots) == {"joints", "sigma", "timeline", "clearance"}
+    assert rep.plots["clearance"].stat().st_size > 10_000
+    text = rep.markdown.read_text()
+    assert "| smallest clearance of a free move | 42.3 mm |" in text
+    # saved and loaded with the traces
+    traces.save(tmp_path / "t.npz")
+    back = RunTraces.load(tmp_path / "t.npz")
+    assert back.clearance is not None and np.allclose(back.clearance, clearance)
+    with pytest.raises(MegapickError, match="clearance has 3 samples"):
+        dataclasses.replace(traces, clearance=np.zeros(3))
