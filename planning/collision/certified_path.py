@@ -67,6 +67,18 @@ class SegmentCertificate:
     reason: str = ""
 
 
+def _gave_up(t: float, queries: int, distance_queries: int) -> SegmentCertificate:
+    """The certificate of a proof that ran out of its measured states at ``t``."""
+    return SegmentCertificate(
+        ok=False,
+        t=t,
+        pairs=(),
+        queries=queries,
+        distance_queries=distance_queries,
+        reason=f"not certified within {queries} measured states (the path stays this close to contact)",
+    )
+
+
 def certify_segment(
     distances: Callable[[np.ndarray, np.ndarray], np.ndarray],
     exact: Callable[[np.ndarray, np.ndarray], np.ndarray] | None,
@@ -135,14 +147,7 @@ def certify_motion(
         if t >= length:
             return SegmentCertificate(ok=True, t=length, pairs=(), queries=queries, distance_queries=dist_queries)
         if queries >= max_queries:
-            return SegmentCertificate(
-                ok=False,
-                t=t,
-                pairs=(),
-                queries=queries,
-                distance_queries=dist_queries,
-                reason=f"not certified within {max_queries} measured states (the path stays this close to contact)",
-            )
+            return _gave_up(t, queries, dist_queries)
         due = np.flatnonzero(clock <= t + lookahead)
         q = q_at(t)
         gap = distances(q, moving[due]) * (1.0 - CERT_REL) - need[due]
@@ -211,14 +216,7 @@ def certify_sweep(
         if u >= end:
             return SegmentCertificate(ok=True, t=end, pairs=(), queries=queries, distance_queries=dist_queries)
         if queries >= max_queries:
-            return SegmentCertificate(
-                ok=False,
-                t=u,
-                pairs=(),
-                queries=queries,
-                distance_queries=dist_queries,
-                reason=f"not certified within {max_queries} measured states (the path stays this close to contact)",
-            )
+            return _gave_up(u, queries, dist_queries)
         i = min(int(u), k - 2)
         q = states[i] + (u - i) * (states[i + 1] - states[i])
         due = np.flatnonzero(clock <= u + lookahead)

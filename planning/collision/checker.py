@@ -278,6 +278,13 @@ class CollisionChecker:
                 return PathCheck(ok=False, first_bad_index=int(seg[k]), first_bad_q=q.copy(), checks=k + 1, pairs=pairs)
         return PathCheck(ok=True, first_bad_index=-1, first_bad_q=None, checks=len(states))
 
+    def _ensure_bounds(self) -> None:
+        """The model up to date, with its pair motion bounds and margins (computed once per model)."""
+        self._ensure()
+        if self._bounds is None:
+            self._bounds = pair_motion_bounds(self.robot, self._model)
+            self._margins = np.where(self._model.world_pair, self.padding, 0.0)
+
     def certify_path(self, path: np.ndarray, max_queries: int = CERT_MAX_QUERIES) -> PathCheck:
         """Prove every state of the piecewise-linear path free, between its waypoints too (see
         :mod:`planning.collision.certified_path`): waypoints within the limits and collision-free, and each
@@ -294,10 +301,7 @@ class CollisionChecker:
         path = np.asarray(path, dtype=float)
         if path.ndim != 2 or path.shape[1] != self.robot.n or not np.all(np.isfinite(path)):
             raise PlanningError(f"path must be a finite (k, {self.robot.n}) array, got shape {path.shape}")
-        self._ensure()
-        if self._bounds is None:
-            self._bounds = pair_motion_bounds(self.robot, self._model)
-            self._margins = np.where(self._model.world_pair, self.padding, 0.0)
+        self._ensure_bounds()
         valid = self.validity_function()
         owners, pairs = self._model.owners, self._model.pairs
         checks = 0
@@ -359,10 +363,7 @@ class CollisionChecker:
         deviation = np.asarray(deviation, dtype=float)
         if deviation.shape != (knots.shape[0] - 1, n) or not np.all(deviation >= 0):
             raise PlanningError(f"deviation must be a ({knots.shape[0] - 1}, {n}) array >= 0, got {deviation.shape}")
-        self._ensure()
-        if self._bounds is None:
-            self._bounds = pair_motion_bounds(self.robot, self._model)
-            self._margins = np.where(self._model.world_pair, self.padding, 0.0)
+        self._ensure_bounds()
         valid = self.validity_function()
         for i in (0, knots.shape[0] - 1):
             if not valid(knots[i]):
