@@ -43,9 +43,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from planning.collision import CollisionChecker
+from planning.collision import CollisionChecker, PathCheck
 from planning.errors import PlanningError
-from planning.trajectory import RuckigTrajectory, ToppraTrajectory, Trajectory
+from planning.trajectory import RuckigTrajectory, SampledTrajectory, ToppraTrajectory, Trajectory
 
 if TYPE_CHECKING:
     from planning.robot import RobotModel
@@ -337,6 +337,31 @@ def curve_pieces(spline: Any, s: np.ndarray, deviation: float = CURVE_DEVIATION)
     return q, np.maximum(d2[:-1], d2[1:]) * (hh * hh)[:, None] / 8.0
 
 
+def certify_sampled(trajectory: SampledTrajectory, checker: CollisionChecker) -> PathCheck:
+    """Prove a ``SampledTrajectory`` collision-free everywhere, between its knots too.
+
+    Between two knots its cubic Hermite piece has a second derivative linear in time, so the largest is at an
+    end: ``(6 (q1 - q0) - h (4 v0 + 2 v1)) / h^2`` and ``(-6 (q1 - q0) + h (2 v0 + 4 v1)) / h^2``; the piece lies
+    within that times ``h^2 / 8`` of its chord, and the chords are certified with that deviation
+    (:meth:`~planning.collision.CollisionChecker.certify_curve`).
+
+    Args:
+        trajectory: the trajectory as it is executed.
+        checker: the collision checker of its world.
+
+    Returns:
+        The check (``first_bad_index``: the knot interval where the proof stopped).
+    """
+    q, v, t = trajectory.q, trajectory.qd, trajectory.times
+    if q.shape[0] < 2:
+        return checker.certify_path(np.vstack([q[0], q[0]]))
+    h = np.diff(t)[:, None]
+    dq = np.diff(q, axis=0)
+    a0 = (6.0 * dq - h * (4.0 * v[:-1] + 2.0 * v[1:])) / (h * h)
+    a1 = (-6.0 * dq + h * (2.0 * v[:-1] + 4.0 * v[1:])) / (h * h)
+    return checker.certify_curve(q, np.maximum(np.abs(a0), np.abs(a1)) * h * h / 8.0)
+
+
 def _timed_states(trajectory: Trajectory, step: float = 0.01) -> np.ndarray:
     """The 1 kHz samples of ``trajectory`` thinned to those where some joint has moved ``step`` rad (L-inf,
     summed along the samples) since the last kept one, first and last kept; ``check_path`` interpolates
@@ -510,8 +535,6 @@ def _retime(
         raise PlanningError(f"grid_tolerance must be positive or None, got {grid_tolerance}")
     path = _clean(path, limits)
     if path.shape[0] < 2:
-        from planning.trajectory import SampledTrajectory
-
         return TimingResult(TimingStatus.OK, SampledTrajectory.hold(path[0], 0.0), time.perf_counter() - t0, 0.0, 0.0)
     phases = {"prepare": 0.0, "toppra": 0.0, "verify": 0.0}
     waypoints, seg_of_knot = _densify(path, densify)

@@ -25,7 +25,8 @@ class MotionConfig:
             seed 14). The table is not padded: the fingertips stop 3 mm above it at a grasp.
         check_resolution: joint-space resolution of path and timed-trajectory re-checks (rad).
         certify_paths: the free moves' paths are proven collision-free between their waypoints
-            (``PlannerConfig.certify``), not only checked every ``check_resolution``.
+            (``PlannerConfig.certify``), and every timed segment as it is executed (its samples and the Hermite
+            pieces between them), not only checked every ``check_resolution``.
         recheck_rate: rate at which timed trajectories are sampled for the re-check (Hz).
         target_keepout: blocks within this xy distance of the target are the stack below it, left out of the
             world for the place descent and the retreat (m).

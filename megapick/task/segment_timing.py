@@ -15,7 +15,7 @@ from megapick.task.motion_config import MotionConfig
 from megapick.task.stages import Segment, Stage
 from planning.collision import CollisionChecker, densify
 from planning.robot import RobotModel
-from planning.timing import Limits, retime
+from planning.timing import Limits, certify_sampled, retime
 from planning.trajectory import SampledTrajectory, Trajectory
 
 
@@ -91,11 +91,18 @@ class SegmentTimer:
         return sampled(res.trajectory), ""
 
     def recheck(self, trajectory: Trajectory, checker: CollisionChecker) -> tuple[bool, str]:
-        """The timed trajectory sampled at ``config.recheck_rate`` and checked densely.
+        """The timed trajectory proven collision-free as it is executed (``config.certify_paths``: its knots and
+        the Hermite pieces between them, ``planning.timing.certify_sampled``), or else sampled at
+        ``config.recheck_rate`` and checked densely.
 
         Returns:
-            (True, "") or (False, where it collides and with what).
+            (True, "") or (False, where it collides, or is not proven free, and with what).
         """
+        if self.config.certify_paths and isinstance(trajectory, SampledTrajectory):
+            chk = certify_sampled(trajectory, checker)
+            if not chk.ok:
+                return False, f"timed trajectory not proven free in piece {chk.first_bad_index}: {chk.pairs[:3]}"
+            return True, ""
         _, q, _, _ = trajectory.sample_uniform(self.config.recheck_rate)
         chk = checker.check_path(q, resolution=self.config.check_resolution)
         if not chk.ok:

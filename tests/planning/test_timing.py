@@ -61,6 +61,7 @@ def test_misuse_raises() -> None:
 
 
 def test_retime_with_checker_rejects_a_colliding_trajectory() -> None:
+
     from megapick import ROBOT_SRDF, ROBOT_URDF, TCP_FRAME
     from planning.collision import CollisionChecker, CollisionWorld
     from planning.robot import RobotModel
@@ -276,3 +277,56 @@ def test_a_stop_at_rest_is_immediate_and_bad_states_are_refused() -> None:
         stop(np.zeros(6), np.zeros(5), LIMITS)
     with pytest.raises(PlanningError, match="q0"):
         stop(np.full(6, np.nan), np.zeros(6), LIMITS)
+
+
+def test_certified_sampled_trajectory_bounds_its_pieces_and_finds_a_contact_between_knots() -> None:
+    import pinocchio as pin
+
+    from megapick import ROBOT_SRDF, ROBOT_URDF, TCP_FRAME
+    from planning.collision import CollisionChecker, CollisionWorld
+    from planning.robot import RobotModel
+    from planning.timing import certify_sampled
+    from planning.trajectory import SampledTrajectory
+
+    robot = RobotModel(ROBOT_URDF, ROBOT_SRDF, tool_frame=TCP_FRAME)
+    path = robot.home + np.cumsum(np.random.default_rng(2).uniform(-0.3, 0.3, (4, 6)), axis=0)
+    assert CollisionChecker(robot, CollisionWorld()).check_path(path, 0.001).ok
+    res = retime(path, LIMITS)
+    assert res.ok
+    t, q, qd, _ = res.trajectory.sample_uniform(10.0)
+    traj = SampledTrajectory(t, q, qd)
+    recorded = {}
+
+    class Spy(CollisionChecker):
+        def certify_curve(self, knots, deviation, max_queries=4000):
+            recorded["dev"] = deviation
+            return super().certify_curve(knots, deviation, max_queries)
+
+    free = Spy(robot, CollisionWorld())
+    assert certify_sampled(traj, free).ok
+    # the bound holds: every piece stays within its deviation of the chord (per joint), sampled finely
+    dev = recorded["dev"]
+    fine_t = np.linspace(0.0, traj.duration, 20001)
+    fq, _, _ = traj.sample(fine_t)
+    i = np.clip(np.searchsorted(traj.times, fine_t, side="right") - 1, 0, len(traj.times) - 2)
+    f = (fine_t - traj.times[i]) / (traj.times[i + 1] - traj.times[i])
+    chord = traj.q[i] + f[:, None] * (traj.q[i + 1] - traj.q[i])
+    assert np.all(np.abs(fq - chord) <= dev[i] + 1e-12)
+    assert np.max(np.abs(fq - chord)) > 0.1 * dev.max()  # and is not hopelessly loose
+    # a small ball at the gripper's centre halfway through the piece where the tool moves most: the motion
+    # passes through it, the knots on either side are clear of it
+    tool = np.array([robot.fk(x)[:3, 3] for x in traj.q])
+    k = int(np.argmax(np.linalg.norm(np.diff(tool, axis=0), axis=1)))
+    assert np.linalg.norm(tool[k + 1] - tool[k]) > 0.04
+    mid, _, _ = traj.sample(np.array([0.5 * (traj.times[k] + traj.times[k + 1])]))
+    gm = robot.geom_model
+    gd = pin.GeometryData(gm)
+    pin.updateGeometryPlacements(robot.model, robot.data, gm, gd, mid[0])
+    pad = gd.oMg[gm.getGeometryId("left_finger_1")].homogeneous  # the fingertip pad, 2 x 0.3 x 3 cm
+    ball = CollisionWorld()
+    ball.add_sphere("ball", 0.001, pad)
+    ck = CollisionChecker(robot, ball)
+    assert ck.in_collision(mid[0])
+    assert not ck.in_collision(traj.q[k]) and not ck.in_collision(traj.q[k + 1])
+    bad = certify_sampled(traj, ck)
+    assert not bad.ok and bad.first_bad_index in (k - 1, k) and ("left_finger", "ball") in bad.pairs
