@@ -608,3 +608,26 @@ def trajopt_summary(results: list[TrajOptResult]) -> dict[str, Any]:
         "saved_s": float(sum(r.warm_duration - r.duration for r in results if r.improved)),
         "kept_because": reasons,
     }
+
+
+# fields of a kpis.json that hold wall time (docs/kpis.md); every ``plan_*`` phase is wall time too
+WALL_TIME_RUN = ("wall_time_s",)
+WALL_TIME_EXTRAS = ("warm_up_s",)
+WALL_TIME_BLOCK = ("kpi_1_1_detection_s", "kpi_1_2_planning_s", "kpi_1_2_move_s", "kpi_2_1_total_s", "planning_time_s")
+WALL_TIME_PHASES = ("perception_render",)
+
+
+def without_wall_times(kpis: Mapping[str, Any]) -> dict[str, Any]:
+    """A ``kpis.json`` object without its wall-time fields: what the simulation and the decisions produced, which
+    the same scenario, seed and planner must reproduce in any process and under any load."""
+    out = {k: v for k, v in kpis.items() if k not in WALL_TIME_RUN}
+    out["extras"] = {k: v for k, v in kpis.get("extras", {}).items() if k not in WALL_TIME_EXTRAS}
+    blocks = []
+    for block in kpis["blocks"]:
+        b = {k: v for k, v in block.items() if k not in WALL_TIME_BLOCK}
+        b["phases"] = {
+            k: v for k, v in block["phases"].items() if k not in WALL_TIME_PHASES and not k.startswith("plan_")
+        }
+        blocks.append(b)
+    out["blocks"] = blocks
+    return out

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from megapick.run.kpis import without_wall_times
 from megapick.task.sampling_strategy import query_seed
 
 RUN_TIMEOUT_S = 300  # s per run; a two-block run takes about 10 s on an idle core
@@ -26,11 +27,6 @@ random:
   distinct: true
   orientation: upright
 """
-# fields that hold wall time (docs/kpis.md): left out of the comparison
-WALL_TOP = ("wall_time_s",)
-WALL_EXTRAS = ("warm_up_s",)
-WALL_BLOCK = ("kpi_1_1_detection_s", "kpi_1_2_planning_s", "kpi_1_2_move_s", "kpi_2_1_total_s", "planning_time_s")
-WALL_PHASES = ("perception_render",)  # and every plan_* phase
 
 
 def _env() -> dict[str, str]:
@@ -59,19 +55,6 @@ def _busy_loop() -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-c", code])
 
 
-def simulated(kpis: dict) -> dict:
-    """``kpis`` without its wall-time fields: what the simulation and the decisions produced."""
-    out = {k: v for k, v in kpis.items() if k not in WALL_TOP}
-    out["extras"] = {k: v for k, v in kpis.get("extras", {}).items() if k not in WALL_EXTRAS}
-    blocks = []
-    for block in kpis["blocks"]:
-        b = {k: v for k, v in block.items() if k not in WALL_BLOCK}
-        b["phases"] = {k: v for k, v in block["phases"].items() if k not in WALL_PHASES and not k.startswith("plan_")}
-        blocks.append(b)
-    out["blocks"] = blocks
-    return out
-
-
 def test_query_seeds_differ_by_query_and_by_run_and_repeat() -> None:
     seeds = [[query_seed(run, i) for i in range(50)] for run in range(4)]
     flat = [s for row in seeds for s in row]
@@ -95,7 +78,7 @@ def test_wall_time_fields_are_left_out_and_nothing_else() -> None:
             }
         ],
     }
-    assert simulated(kpis) == {
+    assert without_wall_times(kpis) == {
         "seed": 1,
         "sim_time_s": 3.0,
         "extras": {"false_detections": 0},
@@ -117,5 +100,5 @@ def test_the_same_run_gives_the_same_kpis_in_another_process_and_under_load(tmp_
         for proc in load:
             proc.kill()
             proc.wait()
-    assert simulated(second) == simulated(first)
-    assert simulated(loaded) == simulated(first)
+    assert without_wall_times(second) == without_wall_times(first)
+    assert without_wall_times(loaded) == without_wall_times(first)

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 import importlib
 
-HELP = "benchmarks: ik, mbm, timing, perception, build-order, fuzz, sweep, faults (tables + --json)"
-BENCHES = ("ik", "mbm", "timing", "perception", "build_order", "fuzz", "sweep", "faults")
+HELP = "benchmarks: ik, mbm, timing, perception, build-order, fuzz, sweep, faults, determinism (tables + --json)"
+BENCHES = ("ik", "mbm", "timing", "perception", "build_order", "fuzz", "sweep", "faults", "determinism")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
