@@ -63,6 +63,9 @@ class ExecutorConfig:
             Off by default: on assignment 2 (10 seeds) relaxing for 0.05 s left more blocks stuck to a pad
             (3 of 50 instead of 1 of 50).
         refresh_contacts: drop the pads' cached contact points before opening (``Cell.refresh_pad_contacts``).
+        stop_on_contact: an unexpected contact of the robot (a counted collision) during a trajectory stops the
+            arm at once with a jerk-limited stop (:meth:`Executor.stop`); the step then ends STOPPED and the run
+            looks again and re-plans.
     """
 
     settle_time: float = 0.02
@@ -77,6 +80,7 @@ class ExecutorConfig:
     relax_force: float = 2.0
     relax_time: float = 0.0
     refresh_contacts: bool = True
+    stop_on_contact: bool = True
 
 
 @dataclass(frozen=True)
@@ -196,17 +200,22 @@ class Executor:
         return sum(self._step(q, zero) for _ in range(n))
 
     def run(
-        self, trajectory: Trajectory, settle: bool = True, watch: Callable[[float], str | None] | None = None
+        self,
+        trajectory: Trajectory,
+        settle: bool = True,
+        watch: Callable[[float], str | None] | None = None,
+        contact_stops: bool = True,
     ) -> StepResult:
         """Track ``trajectory`` from its start, then (``settle``) hold still at its end for ``config.settle_time``.
 
         With ``settle=False`` the trajectory ends in motion and the next one continues it without a stop.
         ``watch(t)`` (``t`` the time into the trajectory, s) is asked every 8 steps; a reason it returns stops
-        the arm from its current state with a jerk-limited stop (:meth:`stop`).
+        the arm from its current state with a jerk-limited stop (:meth:`stop`). With ``config.stop_on_contact``
+        (and ``contact_stops``) an unexpected contact stops it the same way, at the step it begins.
 
         Returns:
             OK with the simulated duration and collisions, TRACKING when the worst joint error exceeded
-            ``config.tracking_tolerance``, or STOPPED with the watch's reason.
+            ``config.tracking_tolerance``, or STOPPED with the watch's reason or the contact.
         """
         dt = self.cell.time_step
         t_start = self.cell.sim_time
@@ -215,7 +224,15 @@ class Executor:
         worst = 0.0
         for i in range(1, n + 1):
             q, qd, _ = trajectory.sample(min(i * dt, trajectory.duration))
-            collisions += self._step(q, qd)
+            new = self._step(q, qd)
+            collisions += new
+            if new and contact_stops and self.config.stop_on_contact:
+                _, link, other = self.collision_log[-1]
+                stopped = self.stop(f"unexpected contact of {link} with {other}")
+                dur = self.cell.sim_time - t_start
+                return StepResult(
+                    StepStatus.STOPPED, dur, collisions + stopped.collisions, stopped.reason, stopped.details
+                )
             if i % 8 == 0 or i == n:
                 worst = max(worst, float(np.max(np.abs(self.cell.arm_state()[0] - q))))
                 why = watch(i * dt) if watch is not None else None
@@ -243,7 +260,7 @@ class Executor:
         t0 = self.cell.sim_time
         res = stop(q, qd, self.stop_limits) if self.stop_limits is not None else None
         if res is not None and res.ok and res.trajectory is not None:
-            collisions = self.run(res.trajectory).collisions  # tracked, then held for the settle time
+            collisions = self.run(res.trajectory, contact_stops=False).collisions  # tracked, then held still
             how = f"the arm stopped in {res.duration:.2f} s (Ruckig, from {float(np.max(np.abs(qd))):.2f} rad/s)"
         else:
             collisions = self.hold(self.config.settle_time, q)

@@ -140,3 +140,34 @@ def test_contacts_with_the_table_are_counted(setup) -> None:
     r = ex.run(_move(g.q_above, g.q, 0.8))
     assert r.collisions >= 1
     assert any(other == "table" for _, _, other in ex.collision_log)
+
+
+def test_an_unexpected_contact_stops_the_arm_at_once(setup) -> None:
+    """The fingers meet the table on the way down: the arm stops there (jerk-limited), short of the pose."""
+    from megapick.run.executor import ExecutorConfig
+    from planning.timing import Limits
+
+    cell, robot, planner = setup
+    limits = Limits(robot.velocity, np.full(robot.n, 5.0), np.full(robot.n, 200.0))
+    choice = planner.choose(
+        BLOCK,
+        np.array([0.6, 0.6, TABLE_TOP_Z - 0.035]),
+        0.0,
+        np.array([0.79, 0.774, TABLE_TOP_Z]),
+        0.0,
+        cell.arm_state()[0],
+    )
+    assert choice.ok, choice.reason
+    g = choice.pick
+    ex = Executor(cell, robot, stop_limits=limits)
+    ex.run(_move(cell.arm_state()[0], g.q_above, 1.2))
+    r = ex.run(_move(g.q_above, g.q, 0.8))
+    assert r.status is StepStatus.STOPPED and "unexpected contact" in r.reason and "table" in r.reason
+    assert "Ruckig" in r.reason and r.collisions >= 1
+    assert r.duration - r.details["stop_s"] < 0.8  # stopped before the move's end
+    assert np.max(np.abs(cell.arm_state()[1])) < 0.05  # at rest
+    # with the stop switched off the arm goes on into the table
+    cell.reset_arm(g.q_above)
+    go_on = Executor(cell, robot, ExecutorConfig(stop_on_contact=False), stop_limits=limits)
+    r2 = go_on.run(_move(g.q_above, g.q, 0.8))
+    assert r2.status is not StepStatus.STOPPED and r2.collisions >= 1
