@@ -122,10 +122,8 @@ def test_closing_on_nothing_and_lifting_nothing_fail(setup) -> None:
     assert ex.verify_held("b", z0, tz0, T0).status is StepStatus.NOT_HELD
 
 
-def test_contacts_with_the_table_are_counted(setup) -> None:
-    cell, robot, planner = setup
-    ex = Executor(cell, robot)
-    # a top-down pose 2 cm below the table top: the fingers hit the table
+def _into_table(cell, planner):
+    """A top-down grasp 2 cm below the table top: its descent drives the fingers into the table."""
     choice = planner.choose(
         BLOCK,
         np.array([0.6, 0.6, TABLE_TOP_Z - 0.035]),
@@ -135,7 +133,14 @@ def test_contacts_with_the_table_are_counted(setup) -> None:
         cell.arm_state()[0],
     )
     assert choice.ok, choice.reason
-    g = choice.pick
+    return choice.pick
+
+
+def test_contacts_with_the_table_are_counted(setup) -> None:
+    cell, robot, planner = setup
+    ex = Executor(cell, robot)
+    # a top-down pose 2 cm below the table top: the fingers hit the table
+    g = _into_table(cell, planner)
     ex.run(_move(cell.arm_state()[0], g.q_above, 1.2))
     r = ex.run(_move(g.q_above, g.q, 0.8))
     assert r.collisions >= 1
@@ -149,16 +154,7 @@ def test_an_unexpected_contact_stops_the_arm_at_once(setup) -> None:
 
     cell, robot, planner = setup
     limits = Limits(robot.velocity, np.full(robot.n, 5.0), np.full(robot.n, 200.0))
-    choice = planner.choose(
-        BLOCK,
-        np.array([0.6, 0.6, TABLE_TOP_Z - 0.035]),
-        0.0,
-        np.array([0.79, 0.774, TABLE_TOP_Z]),
-        0.0,
-        cell.arm_state()[0],
-    )
-    assert choice.ok, choice.reason
-    g = choice.pick
+    g = _into_table(cell, planner)
     ex = Executor(cell, robot, stop_limits=limits)
     ex.run(_move(cell.arm_state()[0], g.q_above, 1.2))
     r = ex.run(_move(g.q_above, g.q, 0.8))
