@@ -76,14 +76,15 @@ class RestShape:
         return yaw + (math.pi / 2 if self.footprint[0] < self.footprint[1] else 0.0)
 
 
-def _rot_x(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-
-
-def _rot_y(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+# the default resting rotations, exact: quarter and half turns about the block's x and y axes
+_DEFAULT_REST = {
+    "upright": ((1, 0, 0), (0, 1, 0), (0, 0, 1)),
+    "upside_down": ((1, 0, 0), (0, -1, 0), (0, 0, -1)),  # half turn about x
+    "side_x_pos": ((0, 0, 1), (0, 1, 0), (-1, 0, 0)),  # quarter turn about y: block +x -> world -z
+    "side_x_neg": ((0, 0, -1), (0, 1, 0), (1, 0, 0)),
+    "side_y_pos": ((1, 0, 0), (0, 0, 1), (0, -1, 0)),  # quarter turn about -x: block +y -> world -z
+    "side_y_neg": ((1, 0, 0), (0, 0, -1), (0, 1, 0)),
+}
 
 
 def default_rest_rotation(name: str) -> np.ndarray:
@@ -93,17 +94,9 @@ def default_rest_rotation(name: str) -> np.ndarray:
     ``upside_down`` is a half turn about the block x axis. The catalog may use other rotations: pass
     its shapes through :func:`rest_shape_from_rotation` then.
     """
-    table = {
-        "upright": np.eye(3),
-        "upside_down": _rot_x(math.pi),
-        "side_x_pos": _rot_y(math.pi / 2),  # block +x -> world -z
-        "side_x_neg": _rot_y(-math.pi / 2),
-        "side_y_pos": _rot_x(-math.pi / 2),  # block +y -> world -z
-        "side_y_neg": _rot_x(math.pi / 2),
-    }
-    if name not in table:
-        raise PerceptionError(f"unknown resting pose {name!r}; known: {', '.join(table)}")
-    return table[name]
+    if name not in _DEFAULT_REST:
+        raise PerceptionError(f"unknown resting pose {name!r}; known: {', '.join(_DEFAULT_REST)}")
+    return np.array(_DEFAULT_REST[name], dtype=float)
 
 
 def rest_shape_from_rotation(
