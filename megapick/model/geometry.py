@@ -188,6 +188,7 @@ def solid_mass_properties(vertices: np.ndarray, faces: np.ndarray, mass: float) 
     second += np.einsum("i,ij,ik->jk", vol, c, c) + np.einsum("i,ij,ik->jk", vol, s, s)
     second *= mass / (20.0 * volume)
     second -= mass * np.outer(com, com)  # about the centre of mass
+    second = (second + second.T) / 2.0  # exactly symmetric (the sums above differ in their rounding)
     inertia = np.trace(second) * np.eye(3) - second
     return volume, com, inertia
 

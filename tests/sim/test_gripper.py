@@ -234,7 +234,11 @@ def test_block_turned_in_the_hand_is_released_where_it_is(robot, cls_name):
 
 
 def test_without_the_refresh_turned_contacts_are_stale_and_drag_the_block(robot):
-    """The case ``Cell.refresh_pad_contacts`` exists for (measured: normals ~70 deg off, 1.1 mm drag)."""
-    r = turn_and_release(robot, "X1-Y2-Z2", 2.5, refresh=False)
-    assert r["normal_before"] > np.radians(20)
-    assert r["drag"] > 0.0005, f"drag {r['drag'] * 1000:.2f} mm"
+    """The case ``Cell.refresh_pad_contacts`` exists for: after a turn in the hand the cached pad normals are
+    40-90 deg off, and opening drags the block on some turns. Whether one given turn drags is chaotic (a
+    1e-17 change of the block's centre of mass moved the drag at 2.5 rad from 2.1 mm to none), so five turns are
+    tried and two must drag."""
+    runs = [turn_and_release(robot, "X1-Y2-Z2", yaw, refresh=False) for yaw in (2.3, 2.4, 2.5, 2.6, 2.7)]
+    assert all(r["normal_before"] > np.radians(20) for r in runs)
+    drags = [r["drag"] for r in runs]
+    assert sum(d > 0.0005 for d in drags) >= 2, f"drags {np.round(np.array(drags) * 1000, 2)} mm"
