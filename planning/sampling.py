@@ -19,9 +19,9 @@
    between checked states), or else densely re-checked at steps of ``recheck_resolution`` rad (L-inf: no joint
    moves more than that between checked states). A segment that fails (it was checked only at the coarser
    planning resolution, or it passes closer to contact than the certificate can prove free) is re-planned
-   (RRTConnect, 0.25 s, at half the re-check resolution, two passes); if the path still fails, the
-   query is planned again (same resolution, then the re-check resolution) in the time left; only then is the
-   status ``RECHECK_FAILED``.
+   (RRTConnect, ``REPAIR_CHECKS`` state checks, at half the re-check resolution, two passes); if the path still
+   fails, the query is planned again (same resolution, then the re-check resolution) in the time left; only then
+   is the status ``RECHECK_FAILED``.
 
 Timing: ``PlanResult.total_s`` is the whole ``plan()`` call (perf_counter), with its parts ``search_s`` (the OMPL
 solves), ``simplify_s`` (simplification) and ``check_s`` (start/goal checks, the direct line, the dense re-check and
@@ -30,9 +30,10 @@ the repair); the rest of the total is OMPL's set-up and release.
 Budgets and caps: what a call returns depends on its input and its seed, not on how busy the machine is. The
 search of a planner that stops at its first solution (RRTConnect and the other non-optimising planners) and the
 simplification stop on their own (a solution found, a step budget spent); ``time_limit``, ``simplify_time`` and
-the 0.25 s of a segment's repair are wall-clock safety caps, and a cap that fires is named in
-``PlanResult.capped`` (the answer then depends on the machine's speed). Asymptotically optimal planners are the
-exception: ``time_limit`` is their budget, they use all of it, and their answer depends on wall time by design.
+the 2 s of a segment's repair are wall-clock safety caps (the repair stops on ``REPAIR_CHECKS`` state checks),
+and a cap that fires is named in ``PlanResult.capped`` (the answer then depends on the machine's speed).
+Asymptotically optimal planners are the exception: ``time_limit`` is their budget, they use all of it, and their
+answer depends on wall time by design.
 
 Seeding: OMPL draws the seed of every random generator it creates from one process-wide seed generator.
 ``ompl.util.RNG.setSeed`` re-seeds that generator even after generators were created (OMPL then logs an error,
@@ -65,7 +66,8 @@ __all__ = ["PlanResult", "PlanStatus", "PlannerConfig", "SamplingPlanner", "path
 SIMPLIFIERS = ("auto", "shortcut", "ompl", "none")
 SIMPLIFY_STEPS = 200  # default shortcut attempts per path (PlannerConfig.simplify_steps)
 SMOOTHING_PASSES = 3  # B-spline smoothing passes of the "ompl" simplifier
-REPAIR_CAP_S = 0.25  # wall-clock cap of the RRTConnect re-plan of one segment that fails the dense re-check (s)
+REPAIR_CHECKS = 8000  # state checks the RRTConnect re-plan of one segment that fails its check may spend
+REPAIR_CAP_S = 2.0  # wall-clock safety cap of that re-plan (s; about 0.25 s idle spend REPAIR_CHECKS)
 
 
 @dataclass(frozen=True)
@@ -168,8 +170,8 @@ class PlanResult:
         extras: further facts of the query (``attempts`` when it was planned again).
         capped: the wall-clock safety caps that fired, in order: ``"search"`` (``time_limit`` cut a planner that
             stops at its first solution short), ``"simplify"`` (``simplify_time`` fired before the step budget
-            was spent), ``"repair"`` (a segment's re-plan ran out of its 0.25 s); empty: the answer depends on the
-            input and the seed alone.
+            was spent), ``"repair"`` (a segment's re-plan ran out of its 2 s safety cap); empty: the answer
+            depends on the input and the seed alone.
     """
 
     status: PlanStatus
@@ -456,10 +458,12 @@ class SamplingPlanner:
         time_limit: float,
         resolution: float,
         factory: Callable | None = None,
+        check_budget: int | None = None,
     ) -> tuple[np.ndarray | None, float, str, object, bool]:
         """Run OMPL; returns (path or None, solve seconds, reason, the OMPL objects to release, whether the
         wall clock decided the answer: a planner that stops at its first solution ran out of ``time_limit`` or
-        was restarted)."""
+        was restarted). ``check_budget``: the search also stops after this many state checks, an answer that
+        does not depend on the machine's speed (``time_limit`` is then only a safety cap)."""
         from ompl import base as ob
         from ompl import geometric as og
 
@@ -474,7 +478,10 @@ class SamplingPlanner:
         space.setBounds(bounds)
         ss = og.SimpleSetup(space)
 
+        checks = [0]
+
         def ompl_valid(state) -> bool:
+            checks[0] += 1
             return valid(np.fromiter(state[0:n], dtype=float, count=n))
 
         ss.setStateValidityChecker(ompl_valid)
@@ -494,7 +501,12 @@ class SamplingPlanner:
         restarted = False
         while True:
             left = time_limit - (time.perf_counter() - t0)
-            status = ss.solve(float(left if restart is None else min(restart, left)))
+            budget = float(left if restart is None else min(restart, left))
+            if check_budget is None:
+                status = ss.solve(budget)
+            else:
+                spent = ob.PlannerTerminationCondition(lambda: checks[0] >= check_budget)
+                status = ss.solve(ob.plannerOrTerminationCondition(ob.timedPlannerTerminationCondition(budget), spent))
             if restart is None or ss.haveExactSolutionPath() or time.perf_counter() - t0 >= time_limit - 1e-3:
                 break
             ss.clear()  # drop the trees, keep start, goal and settings
@@ -506,12 +518,15 @@ class SamplingPlanner:
             states = ss.getSolutionPath().getStates()
             path = np.array([st[0:n] for st in states], dtype=float)
             path[0], path[-1] = q_start, q_goal
+        elif check_budget is not None and checks[0] >= check_budget:
+            reason = f"no exact solution within {check_budget} state checks (OMPL: {status})"
         else:
             reason = f"no exact solution within {time_limit:.3g} s (OMPL: {status})"
         holder = (ss, si, space, planner, s, g, status)
         # the repair's factory is RRTConnect, which stops at its first solution whatever the configured planner
         stops_at_first = factory is not None or not self.spec.optimal
-        capped = stops_at_first and (path is None or restarted)
+        by_checks = check_budget is not None and checks[0] >= check_budget
+        capped = stops_at_first and ((path is None and not by_checks) or restarted)
         return path, dt, reason, holder, capped
 
     @staticmethod
@@ -762,6 +777,7 @@ class SamplingPlanner:
                         REPAIR_CAP_S,
                         cfg.recheck_resolution / 2,
                         PLANNERS["rrtconnect"].factory,
+                        check_budget=REPAIR_CHECKS,
                     )
                 finally:
                     self._release(holder)

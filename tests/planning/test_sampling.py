@@ -238,3 +238,20 @@ def test_a_negative_step_budget_is_refused() -> None:
         PlannerConfig(simplify_steps=-1)
     with pytest.raises(PlanningError, match="simplify_steps"):
         PlannerConfig(simplify_steps=2.5)
+
+
+def test_a_check_budget_ends_a_search_without_the_wall_clock(robot: RobotModel, wall_problem) -> None:
+    """The repair's search stops on a count of state checks: the same answer on any machine, not reported as a
+    wall-clock cap; the wall clock still caps it (and is reported) when it fires first."""
+    _, ck = wall_problem
+    planner = make_planner("rrtconnect", robot, ck, seed=6)
+    valid = ck.validity_function()
+    path, _, reason, holder, capped = planner._ompl_solve(Q_START, Q_GOAL, valid, 30.0, 0.005, check_budget=40)
+    planner._release(holder)
+    assert path is None and "within 40 state checks" in reason and capped is False
+    path, _, reason, holder, capped = planner._ompl_solve(Q_START, Q_GOAL, valid, 1e-6, 0.005, check_budget=10**9)
+    planner._release(holder)
+    assert path is None and "s (OMPL" in reason and capped is True
+    path, _, _, holder, capped = planner._ompl_solve(Q_START, Q_GOAL, valid, 30.0, 0.005, check_budget=10**6)
+    planner._release(holder)
+    assert path is not None and capped is False
