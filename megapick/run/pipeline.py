@@ -29,6 +29,7 @@ from megapick.model.catalog import CATALOG
 from megapick.model.detected_block import DetectedBlock, resting_from_rotation
 from megapick.model.geometry import rot_z
 from megapick.model.scenario import Scenario
+from megapick.model.scenario.fault_section import NOISE_YAW, FaultSpec
 from megapick.model.workcell import TABLE_TOP_Z
 from megapick.run.clearance import free_move_windows, static_clearance
 from megapick.run.detection_boxes import detection_boxes
@@ -285,7 +286,17 @@ class _Run:
         self._first = False  # the attempt being executed is its block's first
         self._lose_next_frame = False
         self._hide_next: str | None = None
+        self._noisy_next: FaultSpec | None = None
         self.clearance: np.ndarray | None = None  # per trace sample, measured at the end (measure_clearance)
+
+    def _perturbed(self, block: DetectedBlock, noise: FaultSpec) -> DetectedBlock:
+        """``block`` as a noisy frame reports it: moved a random ``noise.distance`` in a random direction on the
+        table and turned by up to ``NOISE_YAW``."""
+        d, a = self.faults.uniform(*noise.distance), self.faults.uniform(0.0, 2.0 * math.pi)
+        shift = np.array([d * math.cos(a), d * math.sin(a), 0.0])
+        turn = self.faults.uniform(-NOISE_YAW, NOISE_YAW)
+        moved = np.asarray(block.position, dtype=float) + shift
+        return dataclasses.replace(block, position=moved, yaw=block.yaw + turn)
 
     def _spawn_resting(self, bid: str) -> str:
         """The resting pose of block ``bid`` as spawned (read from the simulator)."""
@@ -332,6 +343,9 @@ class _Run:
             if self._hide_next is not None:  # an injected fault: one block is missing from the frame
                 sensed.blocks = [b for b in sensed.blocks if b.source_id != self._hide_next]
                 self._hide_next = None
+            if self._noisy_next is not None:  # an injected fault: every pose of the frame is off
+                sensed.blocks = [self._perturbed(b, self._noisy_next) for b in sensed.blocks]
+                self._noisy_next = None
             reported = list(sensed.blocks)  # what perception saw, for the video's inset
             if self.perception_mode == "detector":
                 arm = self.motion.under_the_arm(self.cell.arm_state()[0], sensed.blocks)
@@ -379,6 +393,12 @@ class _Run:
                     "miss_detection", bid, self.cell.sim_time, "the block is missing from the next frame"
                 )
                 self._hide_next = bid
+                continue
+            if noisy := self.faults.strikes(bid, "noisy_frame", first):
+                lo, hi = noisy.distance
+                detail = f"the next frame's poses are off by {lo * 1000:.0f}-{hi * 1000:.0f} mm and up to 4 deg"
+                self.faults.record("noisy_frame", bid, self.cell.sim_time, detail)
+                self._noisy_next = noisy
                 continue
             self._attempted.add(bid)
             self._first = first

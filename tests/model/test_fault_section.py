@@ -6,7 +6,7 @@ import pytest
 
 from megapick.errors import ScenarioError
 from megapick.model.scenario import load_scenario, parse_scenario
-from megapick.model.scenario.fault_section import DEFAULT_NUDGE, FAULT_KINDS, FaultSpec
+from megapick.model.scenario.fault_section import DEFAULT_NOISE, DEFAULT_NUDGE, FAULT_KINDS, FaultSpec
 
 
 def _parse(faults):
@@ -23,6 +23,12 @@ def test_faults_are_read_with_their_defaults():
     assert _parse(None).faults == () and parse_scenario({"random": {"count": 1}}, source="f.yaml").faults == ()
 
 
+def test_a_noisy_frame_has_its_own_default_size():
+    s = _parse([{"kind": "noisy_frame"}, {"kind": "nudge", "distance": [0.012, 0.013]}])
+    assert s.faults == (FaultSpec("noisy_frame", 1.0, DEFAULT_NOISE), FaultSpec("nudge", 1.0, (0.012, 0.013)))
+    assert _parse([{"kind": "noisy_frame", "distance": [0.001, 0.002]}]).faults[0].distance == (0.001, 0.002)
+
+
 def test_the_shipped_fault_scenario_has_every_kind():
     s = load_scenario("scenarios/faults.yaml")
     assert {f.kind for f in s.faults} == set(FAULT_KINDS)
@@ -36,7 +42,7 @@ def test_the_shipped_fault_scenario_has_every_kind():
         ([{"kind": "slip", "probability": 1.5}], "faults[0].probability", "<= 1"),
         ([{"kind": "slip", "probability": "often"}], "faults[0].probability", "number"),
         ([{"kind": "slip"}, {"kind": "slip"}], "faults[1].kind", "given twice"),
-        ([{"kind": "slip", "distance": [0.01, 0.02]}], "faults[0].distance", "only a nudge"),
+        ([{"kind": "slip", "distance": [0.01, 0.02]}], "faults[0].distance", "only a nudge and a noisy_frame"),
         ([{"kind": "nudge", "distance": [0.02, 0.01]}], "faults[0].distance", "min must not exceed max"),
         ([{"kind": "nudge", "distance": [0.01, 0.5]}], "faults[0].distance[1]", "<= 0.1"),
         ([{"kind": "nudge", "distance": 0.01}], "faults[0].distance", "[min, max]"),

@@ -60,8 +60,15 @@ def test_without_looking_again_a_lost_frame_ends_the_run_with_the_block_unmoved(
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("fault", [{"kind": "nudge", "distance": [0.015, 0.02]}, {"kind": "weak_grasp"}])
-def test_a_pushed_block_and_a_weak_grasp_are_recovered_by_retries(fault):
+@pytest.mark.parametrize(
+    "fault",
+    [
+        {"kind": "nudge", "distance": [0.015, 0.02]},
+        {"kind": "weak_grasp"},
+        {"kind": "noisy_frame", "distance": [0.006, 0.008]},
+    ],
+)
+def test_a_pushed_block_a_weak_grasp_and_a_noisy_frame_are_recovered(fault):
     rec = run_scenario(_scenario(fault["kind"], [fault]))
     (f,) = rec.extras["faults"]
     assert f["kind"] == fault["kind"] and f["detail"]

@@ -8,6 +8,7 @@
       - {kind: weak_grasp, gap: 0.004}          # the fingers stop 4 mm short of closing on the block
       - {kind: drop_frame}                      # the camera frame before the block's pick is lost
       - {kind: miss_detection}                  # ... or the block is missing from it
+      - {kind: noisy_frame, distance: [0.003, 0.006]}  # ... or its poses are off by 3-6 mm and up to 4 deg
 
 Each fault strikes a block's first attempt (the retries run clean, so what is measured is the recovery) with
 its ``probability`` (default 1), drawn from the run's seed: the same scenario and seed give the same faults.
@@ -19,8 +20,10 @@ from dataclasses import dataclass
 
 from megapick.model.scenario.fields import Node, check_float
 
-FAULT_KINDS = ("slip", "nudge", "weak_grasp", "drop_frame", "miss_detection")
+FAULT_KINDS = ("slip", "nudge", "weak_grasp", "drop_frame", "miss_detection", "noisy_frame")
 DEFAULT_NUDGE = (0.01, 0.02)  # m
+DEFAULT_NOISE = (0.003, 0.006)  # m: a noisy frame's position errors
+NOISE_YAW = 0.07  # rad: a noisy frame's yaw errors are drawn from [-NOISE_YAW, NOISE_YAW] (about 4 deg)
 DEFAULT_GAP = 0.004  # m: a weak grasp's fingers stop this far short of the block (both together)
 
 
@@ -31,7 +34,7 @@ class FaultSpec:
     Attributes:
         kind: one of :data:`FAULT_KINDS`.
         probability: chance that it strikes a block's first attempt.
-        distance: (min, max) push of a ``nudge`` (m).
+        distance: (min, max) push of a ``nudge``, or position error of a ``noisy_frame``'s blocks (m).
         gap: how far short of the block a ``weak_grasp``'s fingers stop (m, the two gaps together).
     """
 
@@ -50,10 +53,10 @@ def parse_faults(top: Node) -> tuple[FaultSpec, ...]:
         if any(f.kind == kind for f in out):
             raise n.err("kind", kind, "given twice: one entry per kind of fault")
         probability = n.float("probability", 1.0, lo=0.0, hi=1.0)
-        distance = DEFAULT_NUDGE
+        distance = DEFAULT_NOISE if kind == "noisy_frame" else DEFAULT_NUDGE
         if n.has("distance"):
-            if kind != "nudge":
-                raise n.err("distance", n.get("distance"), "only a nudge has a distance")
+            if kind not in ("nudge", "noisy_frame"):
+                raise n.err("distance", n.get("distance"), "only a nudge and a noisy_frame have a distance")
             raw = n.get("distance")
             if not isinstance(raw, list) or len(raw) != 2:
                 raise n.err("distance", raw, "expected [min, max] in m")
