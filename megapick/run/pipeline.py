@@ -505,7 +505,8 @@ class _Run:
             log.info("block %s: no back-off (%s); the next plan starts where the arm is", bid, why)
         else:
             self._emit(bid, rec.cls, "back off", f"{seg.duration:.2f} s")
-            res = ex.run(seg.trajectory)
+            # the back-off leaves contact: a touch on the way out must not stop it where it started
+            res = ex.run(seg.trajectory, contact_stops=False)
             rec.collisions += res.collisions
             if not res.ok:
                 log.info("block %s: back-off: %s", bid, res.reason)
