@@ -278,6 +278,19 @@ class CollisionChecker:
                 return PathCheck(ok=False, first_bad_index=int(seg[k]), first_bad_q=q.copy(), checks=k + 1, pairs=pairs)
         return PathCheck(ok=True, first_bad_index=-1, first_bad_q=None, checks=len(states))
 
+    def _invalid(self, q: np.ndarray, segment: int, checks: int) -> PathCheck | None:
+        """The failed check of a path whose state ``q`` (on ``segment``) is outside the limits or in collision;
+        None when it is valid."""
+        if self.is_valid(q):
+            return None
+        bad = self.colliding_pairs(q) if self.robot.within_limits(q) else []
+        return PathCheck(ok=False, first_bad_index=segment, first_bad_q=q.copy(), checks=checks, pairs=bad)
+
+    def _owner_pairs(self, indices: Iterable[int]) -> list[tuple[str, str]]:
+        """The checked pairs ``indices`` (into the model's pairs) by owner name, sorted, duplicates removed."""
+        owners, pairs = self._model.owners, self._model.pairs
+        return sorted({(owners[pairs[k][0]], owners[pairs[k][1]]) for k in indices})
+
     def _ensure_bounds(self) -> None:
         """The model up to date, with its pair motion bounds and margins (computed once per model)."""
         self._ensure()
@@ -302,18 +315,13 @@ class CollisionChecker:
         if path.ndim != 2 or path.shape[1] != self.robot.n or not np.all(np.isfinite(path)):
             raise PlanningError(f"path must be a finite (k, {self.robot.n}) array, got shape {path.shape}")
         self._ensure_bounds()
-        valid = self.validity_function()
-        owners, pairs = self._model.owners, self._model.pairs
         checks = 0
         t0 = time.perf_counter()
         try:
             for i, q in enumerate(path):
                 checks += 1
-                if not valid(q):
-                    bad = self.colliding_pairs(q) if self.robot.within_limits(q) else []
-                    return PathCheck(
-                        ok=False, first_bad_index=max(i - 1, 0), first_bad_q=q.copy(), checks=checks, pairs=bad
-                    )
+                if (invalid := self._invalid(q, max(i - 1, 0), checks)) is not None:
+                    return invalid
                 if i == 0:
                     continue
                 a = path[i - 1]
@@ -329,13 +337,12 @@ class CollisionChecker:
                 checks += cert.queries
                 self.checks += cert.queries
                 if not cert.ok:
-                    close = sorted({(owners[pairs[k][0]], owners[pairs[k][1]]) for k in cert.pairs})
                     return PathCheck(
                         ok=False,
                         first_bad_index=i - 1,
                         first_bad_q=a + cert.t * (q - a),
                         checks=checks,
-                        pairs=close,
+                        pairs=self._owner_pairs(cert.pairs),
                     )
         finally:
             self.check_time += time.perf_counter() - t0
@@ -364,13 +371,14 @@ class CollisionChecker:
         if deviation.shape != (knots.shape[0] - 1, n) or not np.all(deviation >= 0):
             raise PlanningError(f"deviation must be a ({knots.shape[0] - 1}, {n}) array >= 0, got {deviation.shape}")
         self._ensure_bounds()
-        valid = self.validity_function()
         for i in (0, knots.shape[0] - 1):
-            if not valid(knots[i]):
-                bad = self.colliding_pairs(knots[i]) if self.robot.within_limits(knots[i]) else []
-                return PathCheck(
-                    ok=False, first_bad_index=max(i - 1, 0), first_bad_q=knots[i].copy(), checks=1, pairs=bad
-                )
+            if (invalid := self._invalid(knots[i], max(i - 1, 0), 1)) is not None:
+                return invalid
+        # every knot within the limits (the proof below covers collisions between and at them, not the limits)
+        outside = np.flatnonzero(np.any((knots < self.robot.lower - 1e-9) | (knots > self.robot.upper + 1e-9), axis=1))
+        if len(outside):
+            k = int(outside[0])
+            return PathCheck(ok=False, first_bad_index=max(k - 1, 0), first_bad_q=knots[k].copy(), checks=1)
         t0 = time.perf_counter()
         cert = certify_sweep(
             self._queries.pair_distance_bounds,
@@ -385,14 +393,13 @@ class CollisionChecker:
         self.checks += cert.queries
         if cert.ok:
             return PathCheck(ok=True, first_bad_index=-1, first_bad_q=None, checks=cert.queries)
-        owners, pairs = self._model.owners, self._model.pairs
         i = min(int(cert.t), knots.shape[0] - 2)
         return PathCheck(
             ok=False,
             first_bad_index=i,
             first_bad_q=knots[i] + (cert.t - i) * (knots[i + 1] - knots[i]),
             checks=cert.queries,
-            pairs=sorted({(owners[pairs[j][0]], owners[pairs[j][1]]) for j in cert.pairs}),
+            pairs=self._owner_pairs(cert.pairs),
         )
 
     @property
@@ -404,11 +411,9 @@ class CollisionChecker:
     def certified_pairs(self) -> list[tuple[str, str]]:
         """Robot self pairs answered from the per-robot tables of proven-free joint-angle cells (see ``certify``)."""
         self._ensure()
-        owners, pairs = self._model.owners, self._model.pairs
-        return sorted({(owners[pairs[k][0]], owners[pairs[k][1]]) for k, _ in self._certs})
+        return self._owner_pairs(k for k, _ in self._certs)
 
     def pair_names(self) -> list[tuple[str, str]]:
         """The checked pairs by owner name (duplicates removed)."""
         self._ensure()
-        owners = self._model.owners
-        return sorted({(owners[i], owners[j]) for i, j in self._model.pairs})
+        return self._owner_pairs(range(len(self._model.pairs)))

@@ -215,3 +215,8 @@ def test_sweep_finds_the_contact_between_samples(robot: RobotModel, grazing) -> 
     assert free.certify_curve(knots, np.zeros((2, robot.n))).ok
     with pytest.raises(PlanningError, match="deviation must be"):
         free.certify_curve(knots, np.zeros((3, robot.n)))
+    # a knot past a joint limit is refused too (the proof covers collisions, not limits)
+    over = knots.copy()
+    over[1, 0] = robot.upper[0] + 0.01
+    refused = free.certify_curve(over, np.zeros((2, robot.n)))
+    assert not refused.ok and refused.first_bad_index == 0 and refused.pairs == []
