@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from megapick.model.scenario import Scenario
-from megapick.run.clearance import free_move_windows
+from megapick.run.clearance import free_move_mask, free_move_windows
 from megapick.run.kpis import BlockRecord, RunRecord
 from megapick.run.pipeline import run_traced
 from megapick.run.traces import RunTraces
@@ -282,10 +282,8 @@ def plot_clearance(traces: RunTraces, path: Path) -> Path:
     _shade_blocks(ax, spans, label=True)
     mm = traces.clearance * 1000.0
     ax.plot(traces.t, mm, color="0.6", lw=1.0, label="distance to the table, ledge and wall")
-    free = np.zeros(len(traces.t), dtype=bool)
-    for windows in free_move_windows(traces.events, end).values():
-        for t0, t1 in windows:
-            free |= (traces.t >= t0) & (traces.t <= t1)
+    windows = [w for block in free_move_windows(traces.events, end).values() for w in block]
+    free = free_move_mask(traces.t, windows)
     ax.plot(traces.t, np.where(free, mm, np.nan), color="C0", lw=1.5, label="during free moves")
     m = 1000.0 * float(traces.clearance_margin)
     ax.axhline(m, color="C3", ls="--", lw=1, label=f"{m:g} mm")

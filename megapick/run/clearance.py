@@ -18,7 +18,7 @@ from megapick.task.stages import Stage, StageKind
 from planning.collision import CollisionChecker, CollisionWorld
 from planning.robot import RobotModel
 
-__all__ = ["FREE_PHASES", "free_move_windows", "static_clearance"]
+__all__ = ["FREE_PHASES", "free_move_mask", "free_move_windows", "static_clearance"]
 
 FREE_PHASES = frozenset(s.value for s in Stage if s.kind is StageKind.FREE)
 
@@ -51,3 +51,12 @@ def free_move_windows(events: Sequence[tuple[float, str, str]], end: float) -> d
             t1 = events[k + 1][0] if k + 1 < len(events) else end
             out.setdefault(block, []).append((float(t), float(t1)))
     return out
+
+
+def free_move_mask(t: np.ndarray, windows: Sequence[tuple[float, float]]) -> np.ndarray:
+    """(k,) bool: which sample times ``t`` (k,) fall in one of the (start, end) ``windows`` (ends included)."""
+    t = np.asarray(t, dtype=float)
+    inside = np.zeros(len(t), dtype=bool)
+    for t0, t1 in windows:
+        inside |= (t >= t0) & (t <= t1)
+    return inside

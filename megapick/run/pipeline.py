@@ -31,7 +31,7 @@ from megapick.model.geometry import rot_z
 from megapick.model.scenario import Scenario
 from megapick.model.scenario.fault_section import NOISE_YAW, FaultSpec
 from megapick.model.workcell import TABLE_TOP_Z
-from megapick.run.clearance import free_move_windows, static_clearance
+from megapick.run.clearance import free_move_mask, free_move_windows, static_clearance
 from megapick.run.detection_boxes import detection_boxes
 from megapick.run.executor import Executor, ExecutorConfig, StepResult, StepStatus
 from megapick.run.fault_injector import FaultInjector
@@ -801,9 +801,7 @@ class _Run:
             rec = self.records.get(bid)
             if rec is None:
                 continue
-            inside = np.zeros(len(t), dtype=bool)
-            for t0, t1 in windows:
-                inside |= (t >= t0) & (t <= t1)
+            inside = free_move_mask(t, windows)
             if inside.any():
                 rec.min_clearance_m = float(self.clearance[inside].min())
 

@@ -7,7 +7,7 @@ import pytest
 
 from megapick import ROBOT_SRDF, ROBOT_URDF, TCP_FRAME
 from megapick.model import workcell
-from megapick.run.clearance import FREE_PHASES, free_move_windows, static_clearance
+from megapick.run.clearance import FREE_PHASES, free_move_mask, free_move_windows, static_clearance
 from planning.robot import RobotModel
 
 
@@ -31,6 +31,9 @@ def test_windows_follow_the_events() -> None:
     w = free_move_windows(events, end=5.0)
     assert w == {"a": [(0.0, 1.0), (2.0, 3.5)], "b": [(4.0, 5.0)]}
     assert free_move_windows([], end=1.0) == {}
+    t = np.array([0.0, 0.5, 1.0, 1.5, 2.0, 4.5])
+    assert free_move_mask(t, w["a"]).tolist() == [True, True, True, False, True, False]
+    assert not free_move_mask(t, []).any()
 
 
 def test_clearance_is_positive_above_the_table_and_not_inside_it(robot: RobotModel) -> None:
