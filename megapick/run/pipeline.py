@@ -418,9 +418,11 @@ class _Run:
             self._emit(bid, rec.cls, "perceive", f"{sensed.wall_s * 1000:.1f} ms")
             others = self._obstacles(sensed.blocks, block)
             width = min(self.cell.gripper.width(), MAX_OPENING)  # a finger pushed apart can read past its stroke
-            if self.motion.touching(self.cell.arm_state()[0], [block, *others], width):
-                # the arm rests against a block (after a stop, a block pushed into the fingers): no plan can
-                # start there, so it backs off first
+            q_now = self.cell.arm_state()[0]
+            if any(self.motion.touching(q_now, [block, *others], w) for w in (width, 0.0, MAX_OPENING)):
+                # the arm rests against a block or the table (after a stop, a block pushed into the fingers), or
+                # its fingers would at the opening the next plan sets (they straddle a block): no plan can start
+                # there, so it backs off first
                 self._back_off(bid, [block, *others], width)
             attempt = self._attempt(bid, block, others, task, self.config.retry_clearance if bid in wide else None)
             self.faults.respond(bid, "the attempt succeeded" if attempt.ok else f"the attempt failed: {attempt.reason}")
@@ -492,15 +494,20 @@ class _Run:
         return obstacles_with_memory(detected, block, self.put_down)
 
     def _back_off(self, bid: str, blocks: list[DetectedBlock], opening: float) -> None:
-        """Open the fingers and rise straight up clear of the block after a pick that failed at it."""
+        """Open the fingers and rise straight up clear of the block after a pick that failed at it: fully open
+        where that is clear (a block wedged between the fingers at ``opening`` (m) came up with them), else at
+        ``opening``."""
         rec = self.records[bid]
         ex = self.executor
         t0 = self.cell.sim_time
         body = self.cell.blocks[bid].body
         ex.allowed_bodies.add(body)  # the fingers leave the block they were on: not a collision
-        opened = ex.open_gripper(opening)
+        q, now = self.cell.arm_state()[0], min(self.cell.gripper.width(), MAX_OPENING)
+        rise = self.config.back_off_rise
+        wide, why = self.motion.back_off(q, blocks, MAX_OPENING, rise, current=now)
+        seg, why = (wide, why) if wide is not None else self.motion.back_off(q, blocks, opening, rise, current=now)
+        opened = ex.release(MAX_OPENING if wide is not None else opening)  # a wedged block's pad contacts go
         ex.hold(self.config.drop_settle_time)  # a block that came loose comes to rest before it is looked for
-        seg, why = self.motion.back_off(self.cell.arm_state()[0], blocks, opening, self.config.back_off_rise)
         if seg is None:
             log.info("block %s: no back-off (%s); the next plan starts where the arm is", bid, why)
         else:

@@ -28,7 +28,7 @@ from megapick import TCP_FRAME
 from megapick.model.catalog import CATALOG
 from megapick.model.detected_block import DetectedBlock
 from megapick.model.scenario import RobotLimits
-from megapick.model.workcell import Box
+from megapick.model.workcell import TABLE, Box
 from megapick.task.arm_models import FINGER_JOINTS_LOCKED, ArmModels
 from megapick.task.block_grasps import block_grasps, world_candidates
 from megapick.task.grasps import GraspChoice, GraspConfig, GraspPlanner, grasp_candidates
@@ -142,26 +142,37 @@ class MotionPlanner:
             return []
         return Scene((), blocks, self.models, 0.0, 0.0).touched(q, opening)
 
-    def touching(self, q: np.ndarray, blocks: Sequence[DetectedBlock], opening: float) -> list[DetectedBlock]:
-        """The blocks the arm is in contact with (their padded boxes) at ``q`` (6,), fingers at ``opening`` (m):
-        a plan cannot start there."""
+    def touching(self, q: np.ndarray, blocks: Sequence[DetectedBlock], opening: float) -> list[tuple[str, str]]:
+        """The contacts of the arm at ``q`` (6,), fingers at ``opening`` (m), with the blocks' padded boxes and the
+        cell's boxes, as (robot link, object) name pairs: a plan cannot start there."""
         scene = Scene(self.static_boxes, blocks, self.models, self.config.block_padding, self.config.static_padding)
-        return scene.touched(np.asarray(q, dtype=float), opening)
+        return scene.checker(opening).colliding_pairs(np.asarray(q, dtype=float))
 
     def back_off(
-        self, q_start: np.ndarray, blocks: Sequence[DetectedBlock], opening: float, rise: float
+        self,
+        q_start: np.ndarray,
+        blocks: Sequence[DetectedBlock],
+        opening: float,
+        rise: float,
+        current: float | None = None,
     ) -> tuple[Segment | None, str]:
         """A straight tool line ``rise`` m up from ``q_start`` (6,) with the fingers at ``opening`` (m): the way out
         after a pick that failed with the gripper at the block (a grasp that did not close, a block that
-        slipped on the lift), so that the next plan starts clear. The blocks the arm touches at the start
-        (those it was picking or pushed) are left out of the check; everything else must stay clear.
+        slipped on the lift, a stop on contact), so that the next plan starts clear. The blocks the arm touches
+        at the start with its fingers at ``current`` (m; default ``opening``: the fingers open to ``opening``
+        before the line) are left out of the check (those it was picking or pushed), and so are the links that
+        rest on the table at the start: the line rises off it. Everything else must stay clear.
 
         Returns:
             (the ``back off`` segment, "") or (None, the reason).
         """
         q_start = np.asarray(q_start, dtype=float)
         scene = Scene(self.static_boxes, blocks, self.models, self.config.block_padding, self.config.static_padding)
-        checker = scene.checker(opening, exclude=scene.touched(q_start, opening))
+        now = opening if current is None else float(current)
+        checker = scene.checker(opening, exclude=scene.touched(q_start, now))
+        for a, b in checker.colliding_pairs(q_start):
+            if TABLE.name in (a, b):
+                checker.allow(a, b)
         still = checker.colliding_pairs(q_start)
         if still:
             return None, f"back off: the arm starts in contact with {still[:3]}"

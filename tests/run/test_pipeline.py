@@ -229,6 +229,44 @@ def test_back_off_rises_straight_and_clear() -> None:
     assert seg is None and "in contact" in why and "ledge" in why, why
 
 
+def test_back_off_rises_off_the_table() -> None:
+    """An arm stopped with its fingertips pressed into the table (a stop on contact during a descent) is
+    touching: the back-off rises off the table, whose pair is left out only for that, and ends clear of
+    everything; a neighbouring block in the way still refuses it."""
+    from megapick.model.detected_block import DetectedBlock
+    from megapick.model.geometry import pose
+    from megapick.model.workcell import STATIC_BOXES, TABLE, TABLE_TOP_Z
+    from megapick.task.grasps import top_down_rotation
+    from megapick.task.motion import MotionPlanner, Scene
+
+    sc = one_block("X1-Y2-Z2")
+    mp = MotionPlanner(get_planner("rrtconnect"), sc.robot, STATIC_BOXES)
+    opening = 0.05
+    bare = Scene(STATIC_BOXES, [], mp.models).checker(opening)
+    q_in = None
+    for dz in np.arange(0.03, -0.02, -0.001):  # lower the tool until the fingertips are 1 mm into the table
+        r = mp.ik.solve(pose(top_down_rotation(0.0), [0.6, 0.5, TABLE_TOP_Z + dz]), q_current=mp.robot.home)
+        assert r.ok
+        if bare.colliding_pairs(r.q):
+            r = mp.ik.solve(pose(top_down_rotation(0.0), [0.6, 0.5, TABLE_TOP_Z + dz - 0.001]), q_current=r.q)
+            q_in = r.q
+            break
+    assert q_in is not None
+    pairs = mp.touching(q_in, [], opening)
+    assert pairs and all(TABLE.name in p for p in pairs), pairs
+    seg, why = mp.back_off(q_in, [], opening, rise=0.08)
+    assert seg is not None, why
+    _, q, _, _ = seg.trajectory.sample_uniform(500.0)
+    np.testing.assert_allclose(mp.robot.fk(q[-1])[:3, 3] - mp.robot.fk(q[0])[:3, 3], [0, 0, 0.08], atol=1e-3)
+    assert bare.colliding_pairs(q[-1]) == [] and mp.touching(q[-1], [], opening) == []
+    heights = [mp.robot.fk(qi)[2, 3] for qi in q]
+    assert min(np.diff(heights)) >= -1e-5  # it never goes deeper
+    # a block hanging over the tool is not left out: in the way
+    hanging = DetectedBlock(None, "X1-Y4-Z2", np.array([0.6, 0.5, TABLE_TOP_Z + 0.27]), np.pi / 2)
+    seg, why = mp.back_off(q_in, [hanging], opening, rise=0.08)
+    assert seg is None and "collides" in why, why
+
+
 def test_near_line_fallback_stays_on_the_line() -> None:
     """The joint-interpolation fallback of a straight descent keeps the tool on the line, or is refused."""
     from megapick.model.geometry import pose
