@@ -2,7 +2,7 @@
 # a block's first attempt with probability 0.25. `megapick bench faults` counts what the loop recovers from.
 version: 1
 name: faults
-description: Assignment 2 with injected faults (slips, pushes, weak grasps, lost frames, missed detections, noisy frames).
+description: Assignment 2 with injected faults (slips, pushes, weak grasps, lost frames, missed detections, noisy frames, neighbours knocked over).
 seed: 0
 random:
   count: 5
@@ -17,3 +17,4 @@ faults:
   - {kind: drop_frame, probability: 0.25}
   - {kind: miss_detection, probability: 0.25}
   - {kind: noisy_frame, probability: 0.25, distance: [0.003, 0.006]}
+  - {kind: knock_over, probability: 0.25}

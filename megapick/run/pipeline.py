@@ -29,12 +29,13 @@ from megapick.model.catalog import CATALOG
 from megapick.model.detected_block import DetectedBlock, resting_from_rotation
 from megapick.model.geometry import rot_z
 from megapick.model.scenario import Scenario
-from megapick.model.scenario.fault_section import NOISE_YAW, FaultSpec
-from megapick.model.workcell import TABLE_TOP_Z
+from megapick.model.scenario.fault_section import KNOCK_RADIUS, NOISE_YAW, FaultSpec
+from megapick.model.workcell import TABLE_TOP_Z, table_area
 from megapick.run.clearance import free_move_mask, free_move_windows, static_clearance
 from megapick.run.detection_boxes import detection_boxes
 from megapick.run.executor import Executor, ExecutorConfig, StepResult, StepStatus
 from megapick.run.fault_injector import FaultInjector
+from megapick.run.knock_over import footprint, knocked_over_pose
 from megapick.run.kpis import BlockRecord, RunRecord, trajopt_summary
 from megapick.run.perception_step import Perception, SensingResult
 from megapick.run.traces import RunTraces, TraceRecorder
@@ -627,6 +628,33 @@ class _Run:
             rec.phases[f"plan_{k}"] = rec.phases.get(f"plan_{k}", 0.0) + v
         return plan
 
+    def _knock_over(self, bid: str) -> None:
+        """A ``knock_over`` fault: the nearest block within ``KNOCK_RADIUS`` of ``bid`` that still stands on the
+        table falls into another of its stable resting poses about where it stood (none: nothing happens)."""
+        cell = self.cell
+        here = cell.block_pose(bid)[0]
+        poses = {b: cell.block_pose(b) for b in self.records}
+        standing = [
+            b
+            for b in self.records
+            if b != bid
+            and b not in self.done
+            and b not in self.failed
+            and float(poses[b][0][2]) < TABLE_TOP_Z + 0.01
+            and float(np.hypot(*(poses[b][0][:2] - here[:2]))) <= KNOCK_RADIUS
+        ]
+        standing.sort(key=lambda b: (float(np.hypot(*(poses[b][0][:2] - here[:2]))), b))
+        for b in standing[:1]:
+            cls = self.records[b].cls
+            others = [footprint(self.records[o].cls, *poses[o]) for o in self.records if o != b]
+            fell = knocked_over_pose(cls, *poses[b], others, table_area(), TABLE_TOP_Z, self.faults.uniform)
+            if fell is None:
+                log.info("knock_over: %s has no other resting pose that fits where it stands", b)
+                return
+            position, rotation, resting = fell
+            cell.move_block(b, position, rotation)
+            self.faults.record("knock_over", b, cell.sim_time, f"knocked over as the arm approached {bid}: {resting}")
+
     def _execute(self, bid: str, plan: MotionPlan, task: Task) -> _Attempt:
         """Run the plan's segments in the cell, verifying the grasp and the placement."""
         ex = self.executor
@@ -660,6 +688,8 @@ class _Run:
                 self.faults.record(
                     "nudge", bid, cell.sim_time, f"pushed {d * 1000:.1f} mm at {math.degrees(a):.0f} deg"
                 )
+            if seg.stage is Stage.APPROACH and self.faults.strikes(bid, "knock_over", self._first):
+                self._knock_over(bid)
             if seg.trajectory is None and seg.gripper is GripperAction.CLOSE:
                 ex.allowed_bodies.add(body)
                 if weak := self.faults.strikes(bid, "weak_grasp", self._first):  # the fingers stop short

@@ -503,7 +503,12 @@ class Cell:
         pos, R = self.block_pose(block_id)
         d = np.zeros(3)
         d[: len(offset)] = np.asarray(offset, dtype=float)
-        reset_block_pose(self.client, self._block(block_id).body, pos + d, R)
+        self.move_block(block_id, pos + d, R)
+
+    def move_block(self, block_id: str, position: Sequence[float] | np.ndarray, rotation: np.ndarray) -> None:
+        """Put a block's frame at ``position`` (3,) with ``rotation`` (3, 3, world <- block) at once, at rest: a
+        block knocked over (a fault injected into a run). Physics lets it settle from there."""
+        reset_block_pose(self.client, self._block(block_id).body, np.asarray(position, dtype=float), rotation)
 
     def push(
         self,

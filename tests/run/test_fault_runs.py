@@ -73,3 +73,29 @@ def test_a_pushed_block_a_weak_grasp_and_a_noisy_frame_are_recovered(fault):
     (f,) = rec.extras["faults"]
     assert f["kind"] == fault["kind"] and f["detail"]
     assert rec.block("b").success and f["recovered"], (rec.block("b").failure, f)
+
+
+@pytest.mark.slow
+def test_a_neighbour_knocked_over_is_turned_back_up_and_placed():
+    """The first block's approach fells the other one, 12 cm away, into a lying pose; the loop sees it lying
+    and carries it to its target all the same. Alone on the table, a block's knock_over strikes nothing."""
+    near = {"class": "X1-Y3-Z2", "id": "n", "pose": {"x": 0.62, "y": 0.62, "yaw": 0.0}}
+    data = {
+        "version": 1,
+        "name": "knock",
+        "seed": 0,
+        "perception": "oracle",
+        "blocks": [NEAR, near],
+        "faults": [{"kind": "knock_over"}],
+    }
+    rec = run_scenario(parse_scenario(data, source="<test knock>"))
+    faults = rec.extras["faults"]
+    assert len(faults) == 1, faults  # the second block has no neighbour left standing
+    (f,) = faults
+    lying = ("side_x_pos", "side_x_neg", "side_y_pos", "side_y_neg", "upside_down")
+    assert f["kind"] == "knock_over" and f["detail"].split(": ")[-1] in lying
+    fell = rec.block(f["block"])
+    assert fell.start_resting == "upright"  # it stood when the run began
+    assert f["recovered"] and fell.success and rec.success, (fell.failure, f)
+    alone = run_scenario(_scenario("knock-alone", [{"kind": "knock_over"}], NEAR))
+    assert alone.extras["faults"] == [] and alone.block("b").success

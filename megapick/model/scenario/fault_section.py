@@ -9,9 +9,12 @@
       - {kind: drop_frame}                      # the camera frame before the block's pick is lost
       - {kind: miss_detection}                  # ... or the block is missing from it
       - {kind: noisy_frame, distance: [0.003, 0.006]}  # ... or its poses are off by 3-6 mm and up to 4 deg
+      - {kind: knock_over}                      # the block's nearest neighbour falls over as the arm approaches
 
 Each fault strikes a block's first attempt (the retries run clean, so what is measured is the recovery) with
 its ``probability`` (default 1), drawn from the run's seed: the same scenario and seed give the same faults.
+A ``knock_over`` is recorded against the neighbour that fell (it is recovered when that block reaches its
+target), and strikes only when a neighbour within ``KNOCK_RADIUS`` still stands on the table.
 """
 
 from __future__ import annotations
@@ -20,11 +23,12 @@ from dataclasses import dataclass
 
 from megapick.model.scenario.fields import Node, check_float
 
-FAULT_KINDS = ("slip", "nudge", "weak_grasp", "drop_frame", "miss_detection", "noisy_frame")
+FAULT_KINDS = ("slip", "nudge", "weak_grasp", "drop_frame", "miss_detection", "noisy_frame", "knock_over")
 DEFAULT_NUDGE = (0.01, 0.02)  # m
 DEFAULT_NOISE = (0.003, 0.006)  # m: a noisy frame's position errors
 NOISE_YAW = 0.07  # rad: a noisy frame's yaw errors are drawn from [-NOISE_YAW, NOISE_YAW] (about 4 deg)
 DEFAULT_GAP = 0.004  # m: a weak grasp's fingers stop this far short of the block (both together)
+KNOCK_RADIUS = 0.25  # m: a knock_over fells the nearest block within this distance of the approached one
 
 
 @dataclass(frozen=True)
