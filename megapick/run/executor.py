@@ -66,6 +66,7 @@ class ExecutorConfig:
         stop_on_contact: an unexpected contact of the robot (a counted collision) during a trajectory stops the
             arm at once with a jerk-limited stop (:meth:`Executor.stop`); the step then ends STOPPED and the run
             looks again and re-plans.
+        path_stop_time: the shortest brake of a stop along the path (:meth:`Executor.stop_on_path`, s).
     """
 
     settle_time: float = 0.02
@@ -81,6 +82,7 @@ class ExecutorConfig:
     relax_time: float = 0.0
     refresh_contacts: bool = True
     stop_on_contact: bool = True
+    path_stop_time: float = 0.3
 
 
 @dataclass(frozen=True)
@@ -205,13 +207,16 @@ class Executor:
         settle: bool = True,
         watch: Callable[[float], str | None] | None = None,
         contact_stops: bool = True,
+        watch_stops_on_path: bool = False,
     ) -> StepResult:
         """Track ``trajectory`` from its start, then (``settle``) hold still at its end for ``config.settle_time``.
 
         With ``settle=False`` the trajectory ends in motion and the next one continues it without a stop.
         ``watch(t)`` (``t`` the time into the trajectory, s) is asked every 8 steps; a reason it returns stops
-        the arm from its current state with a jerk-limited stop (:meth:`stop`). With ``config.stop_on_contact``
-        (and ``contact_stops``) an unexpected contact stops it the same way, at the step it begins.
+        the arm from its current state with a jerk-limited stop (:meth:`stop`), or, with ``watch_stops_on_path``,
+        slows it to rest along the trajectory's own path (:meth:`stop_on_path`: a free move stays on the path
+        that was proven clear). With ``config.stop_on_contact`` (and ``contact_stops``) an unexpected contact
+        stops it with :meth:`stop`, at the step it begins.
 
         Returns:
             OK with the simulated duration and collisions, TRACKING when the worst joint error exceeded
@@ -237,7 +242,7 @@ class Executor:
                 worst = max(worst, float(np.max(np.abs(self.cell.arm_state()[0] - q))))
                 why = watch(i * dt) if watch is not None else None
                 if why is not None:
-                    stopped = self.stop(why)
+                    stopped = self.stop_on_path(trajectory, i * dt, why) if watch_stops_on_path else self.stop(why)
                     dur = self.cell.sim_time - t_start
                     return StepResult(
                         StepStatus.STOPPED, dur, collisions + stopped.collisions, stopped.reason, stopped.details
@@ -272,6 +277,36 @@ class Executor:
             f"{why}; {how}",
             {"stop_s": self.cell.sim_time - t0},
         )
+
+    def stop_on_path(self, trajectory: Trajectory, t: float, why: str) -> StepResult:
+        """Slow the arm to rest along ``trajectory``'s path from its time ``t`` (s), and hold it.
+
+        The time along the path runs at rate ``1 - 3u^2 + 2u^3`` (``u`` from 0 to 1 over the brake time ``T``): it
+        starts and ends without a jump in acceleration, and the arm comes to rest ``T / 2`` of path time further
+        on. ``T`` is the time to brake the fastest joint at its acceleration limit (``stop_limits``; 1.5 times the
+        speed over the limit, the profile's peak), at least ``config.path_stop_time``, and no longer than the path
+        left allows (a brake that reaches the path's end stops there)."""
+        q0, qd0 = self.cell.arm_state()
+        t0 = self.cell.sim_time
+        t = float(t)
+        left = max(0.0, trajectory.duration - t)
+        T = float(self.config.path_stop_time)
+        if self.stop_limits is not None:
+            T = max(T, float(np.max(1.5 * np.abs(qd0) / np.asarray(self.stop_limits.acceleration, dtype=float))))
+        T = min(T, 2.0 * left)
+        dt = self.cell.time_step
+        collisions = 0
+        q_end = np.asarray(q0, dtype=float)
+        steps = int(math.ceil(T / dt)) if dt < T else 0
+        for k in range(1, steps + 1):
+            u = min(1.0, k * dt / T)
+            tau = min(trajectory.duration, t + T * (u - u**3 + 0.5 * u**4))
+            q, qd, _ = trajectory.sample(tau)
+            q_end = q
+            collisions += self._step(q, qd * (1.0 - 3.0 * u * u + 2.0 * u**3))
+        collisions += self.hold(self.config.settle_time, q_end)
+        how = f"the arm stopped on its path in {T:.2f} s (from {float(np.max(np.abs(qd0))):.2f} rad/s)"
+        return StepResult(StepStatus.STOPPED, self.cell.sim_time - t0, collisions, f"{why}; {how}", {"stop_s": T})
 
     # --- gripper --------------------------------------------------------------------------------
     def _wait_gripper(self) -> tuple[float, int, bool]:

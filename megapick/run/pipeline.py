@@ -42,10 +42,19 @@ from megapick.run.traces import RunTraces, TraceRecorder
 from megapick.task.grasps import MAX_OPENING, GraspStatus, yaw_symmetry
 from megapick.task.motion import MotionConfig, MotionPlan, MotionPlanner, MotionStatus
 from megapick.task.stages import GripperAction, Stage
-from megapick.task.task_planner import TargetKind, Task, TaskPlanner, TaskPlannerConfig, obstacles_with_memory
+from megapick.task.task_planner import (
+    OFF_TABLE_DROP,
+    TargetKind,
+    Task,
+    TaskPlanner,
+    TaskPlannerConfig,
+    obstacles_with_memory,
+)
 from megapick.task.transfer_planners import get_planner
 
 log = logging.getLogger(__name__)
+
+SAME_BLOCK = 0.05  # m: a detection of the block's class this close to where it was planned is taken to be it
 
 
 @dataclass(frozen=True)
@@ -77,6 +86,12 @@ class PipelineConfig:
         back_off_rise: after a pick that failed at the block (the grasp did not close, the block slipped
             on the lift), the fingers open and the tool rises this far straight up before the next frame
             and plan (m): a retry planned from the block itself starts in contact with it and is refused.
+        look_at: a fresh camera frame is taken this far into each approach (fraction of its duration); when
+            the nearest detection of the block's class lies more than ``look_tolerance`` (m) from where the block
+            was planned (it was pushed, it fell), the arm slows to rest along the approach's path (which was
+            proven clear; a Ruckig stop from the current state would leave it) and the pick is planned again
+            from a new frame. A block not seen in that frame (the arm hides it) is taken as it was.
+            None: no look.
         press_depth: a brick of a construction is carried this far below its seated pose (m): once its
             underside meets the studs below, the fingers slip on its faces (the press force is bounded by the
             grip's friction) and press it down onto them.
@@ -99,6 +114,8 @@ class PipelineConfig:
     drop_settle_time: float = 0.5
     retry_clearance: float = 0.022
     back_off_rise: float = 0.08
+    look_at: float | None = 0.7
+    look_tolerance: float = 0.008
     max_tasks: int = 8
     regrasp: bool = True
     max_regrasps: int = 3
@@ -597,6 +614,39 @@ class _Run:
 
         return watch, restore
 
+    def _look_watch(
+        self, bid: str, block: DetectedBlock, duration: float
+    ) -> tuple[Callable[[float], str | None], dict[str, bool]]:
+        """The watch of an approach: ``look_at`` into it, one fresh frame; the block's class seen more than
+        ``look_tolerance`` from where it was planned slows the arm to rest along the approach's path (the reason
+        names the distance). Returns the watch and its state (``seen``: it stopped the arm)."""
+        state = {"looked": False, "seen": False, "watched": True}
+        at = float(self.config.look_at or 0.0) * duration
+        planned = np.asarray(block.position, dtype=float)
+        rec = self.records[bid]
+
+        def watch(t: float) -> str | None:
+            if state["looked"] or t < at:
+                return None
+            state["looked"] = True
+            sensed = self.sensing.detect()
+            rec.kpi_1_1_detection_s += sensed.wall_s
+            rec.phases["perception_render"] = rec.phases.get("perception_render", 0.0) + sensed.render_s
+            found = [b for b in sensed.blocks if b.cls == block.cls]
+            if self.perception_mode == "detector":  # where the arm is, no block is (a finger read as one)
+                arm = self.motion.under_the_arm(self.cell.arm_state()[0], found)
+                found = [b for b in found if all(b is not a for a in arm)]
+            seen = [float(np.linalg.norm(np.asarray(b.position, dtype=float) - planned)) for b in found]
+            near = min(seen, default=math.inf)
+            if near == math.inf or near > SAME_BLOCK:
+                return None  # not seen near there (hidden by the arm, misread): the pick goes on as planned
+            if near > self.config.look_tolerance:
+                state["seen"] = True
+                return f"the block is {near * 1000:.1f} mm from where it was planned (a look during the approach)"
+            return None
+
+        return watch, state
+
     def _plan(
         self,
         bid: str,
@@ -682,6 +732,7 @@ class _Run:
             self._emit(bid, rec.cls, phase, f"{seg.duration:.2f} s" if seg.trajectory is not None else "")
             ts = cell.sim_time
             res: StepResult
+            moved = {"seen": False, "watched": False}
             if seg.stage is Stage.APPROACH and (nudge := self.faults.strikes(bid, "nudge", self._first)):
                 d, a = self.faults.uniform(*nudge.distance), self.faults.uniform(0.0, 2.0 * math.pi)
                 cell.shift_block(bid, (d * math.cos(a), d * math.sin(a)))
@@ -714,7 +765,9 @@ class _Run:
                 watch, restore = (None, None)
                 if seg.stage is Stage.TRANSFER:
                     watch, restore = self._held_watch(bid, seg.duration, snap["width"])
-                res = ex.run(seg.trajectory, settle=seg.settle, watch=watch)
+                elif seg.stage is Stage.APPROACH and self.config.look_at is not None:
+                    watch, moved = self._look_watch(bid, task.block, seg.duration)
+                res = ex.run(seg.trajectory, settle=seg.settle, watch=watch, watch_stops_on_path=moved["watched"])
                 if restore is not None:
                     restore()
                 if res.status is StepStatus.STOPPED:  # let go of what is left in the fingers, and let it settle
@@ -722,8 +775,9 @@ class _Run:
                     ex.hold(self.config.drop_settle_time)
             out.phases[phase] = out.phases.get(phase, 0.0) + (cell.sim_time - ts)
             out.collisions += res.collisions
-            # after a stop the dropped block may lie right below the fingers: back off before the retry
-            out.at_block = seg.stage.at_block or res.status is StepStatus.STOPPED
+            # after a stop the dropped block may lie right below the fingers: back off before the retry (not
+            # after a look that stopped the approach in the air)
+            out.at_block = seg.stage.at_block or (res.status is StepStatus.STOPPED and not moved["seen"])
             if not res.ok:
                 return stop(f"{phase}: {res.reason}")
             if seg.stage is Stage.APPROACH and seg.settle:  # the approach opens the fingers
@@ -796,7 +850,12 @@ class _Run:
                     nxt = self.tasks.next_brick()
                     rec.fail(f"not moved: the build stopped before brick {nxt} (no block of its class could build it)")
                     continue
-                if rec.detected_class is None:
+                lost = self.cell.block_pose(bid)[0]
+                if float(lost[2]) < TABLE_TOP_Z - OFF_TABLE_DROP:  # what the camera cannot see, the cell knows
+                    where = f"({lost[0]:.2f}, {lost[1]:.2f}), {TABLE_TOP_Z - float(lost[2]):.2f} m below its top"
+                    after = f" after: {retried[-1]}" if retried else ""
+                    reason = f"not detected again: the block fell off the table (it lies at {where}){after}"
+                elif rec.detected_class is None:
                     reason = "never detected"
                 elif retried:
                     # the retry never came: after the last attempt no task was given for the block (it was

@@ -167,3 +167,52 @@ def test_an_unexpected_contact_stops_the_arm_at_once(setup) -> None:
     go_on = Executor(cell, robot, ExecutorConfig(stop_on_contact=False), stop_limits=limits)
     r2 = go_on.run(_move(g.q_above, g.q, 0.8))
     assert r2.status is not StepStatus.STOPPED and r2.collisions >= 1
+
+
+def _arc(q0: np.ndarray, duration: float, radius: float = 0.6):
+    """A fast move of the first two joints around a quarter circle (the path bends), as a SampledTrajectory."""
+    from planning.trajectory import SampledTrajectory
+
+    t = np.linspace(0.0, duration, 200)
+    s = t / duration
+    phase = (10 * s**3 - 15 * s**4 + 6 * s**5) * math.pi / 2
+    dphase = (30 * s**2 - 60 * s**3 + 30 * s**4) * math.pi / 2 / duration
+    q = np.repeat(q0[None, :], len(t), axis=0)
+    q[:, 0] += radius * np.sin(phase)
+    q[:, 1] += radius * (1.0 - np.cos(phase))
+    qd = np.zeros_like(q)
+    qd[:, 0] = radius * np.cos(phase) * dphase
+    qd[:, 1] = radius * np.sin(phase) * dphase
+    return SampledTrajectory(t, q, qd)
+
+
+def test_a_stop_on_the_path_stays_on_it_where_a_ruckig_stop_leaves_it(setup) -> None:
+    """A watch stops a fast bending move halfway: braked along the path, the arm comes to rest on the path
+    (within the tracking error); braked by Ruckig from its state, it runs off along the tangent."""
+    from planning.timing import Limits
+
+    cell, robot, _ = setup
+    limits = Limits(robot.velocity, np.full(robot.n, 5.0), np.full(robot.n, 200.0))
+    q_home = cell.arm_state()[0].copy()
+    traj = _arc(q_home, 1.0)
+    dense = traj.sample_uniform(2000.0)[1]
+
+    def off_path(q: np.ndarray) -> float:
+        return float(np.min(np.linalg.norm(dense - q, axis=1)))
+
+    def halfway(t: float) -> str | None:
+        return "stop here" if t >= 0.5 else None
+
+    results = {}
+    for on_path in (True, False):
+        cell.reset_arm(q_home)
+        ex = Executor(cell, robot, stop_limits=limits)
+        r = ex.run(traj, watch=halfway, watch_stops_on_path=on_path)
+        assert r.status is StepStatus.STOPPED and r.reason.startswith("stop here")
+        assert np.max(np.abs(cell.arm_state()[1])) < 0.05  # at rest
+        results[on_path] = (off_path(cell.arm_state()[0]), r)
+    (on, r_on), (ruckig, r_ruckig) = results[True], results[False]
+    assert "stopped on its path" in r_on.reason and "Ruckig" in r_ruckig.reason
+    assert r_on.details["stop_s"] >= 0.3 - 1e-9
+    assert on <= 0.01, on
+    assert ruckig >= 3 * on and ruckig >= 0.02, (on, ruckig)

@@ -28,10 +28,16 @@ def test_a_block_that_slips_out_mid_transfer_stops_the_arm_and_is_picked_again()
 
 
 @pytest.mark.slow
-def test_a_block_that_slips_off_the_table_is_reported_so():
-    rec = run_scenario(_scenario("slip-off", [{"kind": "slip"}]))
+@pytest.mark.parametrize("perception", ["oracle", "detector"])
+def test_a_block_that_slips_off_the_table_is_reported_so(perception):
+    """The oracle reports it on the floor; the detector does not see it again, and the record says where the
+    cell found it."""
+    block = BLOCK if perception == "oracle" else {**BLOCK, "pose": {"x": 0.2, "y": 0.65, "yaw": 0.0}}
+    rec = run_scenario(_scenario("slip-off", [{"kind": "slip"}], block).with_overrides(perception=perception))
     b = rec.block("b")
-    assert not b.success and "fell off the table" in b.failure
+    assert not b.success and "fell off the table" in b.failure, b.failure
+    if perception == "detector":
+        assert b.failure.startswith("not detected again") and "slipped out" in b.failure, b.failure
     assert not rec.extras["faults"][0]["recovered"]
 
 
@@ -99,3 +105,21 @@ def test_a_neighbour_knocked_over_is_turned_back_up_and_placed():
     assert f["recovered"] and fell.success and rec.success, (fell.failure, f)
     alone = run_scenario(_scenario("knock-alone", [{"kind": "knock_over"}], NEAR))
     assert alone.extras["faults"] == [] and alone.block("b").success
+
+
+@pytest.mark.slow
+def test_a_look_during_the_approach_sees_a_pushed_block_before_the_fingers_meet_it():
+    """A block pushed 15-20 mm as the approach starts is seen in the frame taken 70 % into the approach: the
+    arm stops in the air, over the block, and the pick is planned again; nothing touches the block before
+    the grasp. Without the look, the same push is met by the fingers (a contact stop) or by the grasp."""
+    nudge = [{"kind": "nudge", "distance": [0.015, 0.02]}]
+    rec = run_scenario(_scenario("look", nudge))
+    b = rec.block("b")
+    (why,) = rec.extras["retry_reasons"]["b"]
+    assert "mm from where it was planned" in why and "stopped on its path" in why, why
+    assert 15.0 - 1.0 <= float(why.split("the block is ")[1].split(" mm")[0]) <= 20.0 + 1.0
+    assert b.success and b.collisions == 0 and rec.extras["faults"][0]["recovered"]
+    assert "back_offs" not in rec.extras  # stopped in the air: nothing to back off from
+    blind = run_scenario(_scenario("blind", nudge), config=PipelineConfig(look_at=None))
+    reasons = blind.extras["retry_reasons"]["b"]
+    assert not any("where it was planned" in r for r in reasons), reasons
