@@ -1,8 +1,10 @@
 """Where a block knocked over comes to rest: the ``knock_over`` fault of a run.
 
-A neighbour of the block the arm approaches falls into another of its stable resting poses at about the spot
-where it stood (its footprint keeps its centre, its yaw is drawn), clear of the other blocks and on the table.
-The pose is chosen here; the cell puts the block there and physics lets it settle.
+A neighbour of the block the arm approaches tips a quarter turn about one of its bottom edges, onto a face
+next to the one it stood on, and comes to rest there if that pose is stable: at about the spot where it stood
+(its footprint keeps its centre, its yaw is drawn), clear of the other blocks and on the table. A block with no
+stable pose a quarter turn away (a low 1xN plate, whose sides do not hold it) rocks back onto the face it stood
+on: nothing changes. The pose is chosen here; the cell puts the block there and physics lets it settle.
 """
 
 from __future__ import annotations
@@ -17,6 +19,17 @@ from megapick.model.detected_block import resting_from_rotation
 GAP = 0.005  # m: the fallen block's footprint keeps at least this far from every other block's
 EDGE = 0.01  # m: ... and this far inside the table's area
 LIFT = 0.001  # m: put down this far above the table, so that it settles onto it
+
+_SIDES = ("side_x_pos", "side_x_neg", "side_y_pos", "side_y_neg")
+#: the resting poses a quarter turn away from each: the faces next to the one on the table
+QUARTER_TURN = {
+    "upright": _SIDES,
+    "upside_down": _SIDES,
+    "side_x_pos": ("upright", "upside_down", "side_y_pos", "side_y_neg"),
+    "side_x_neg": ("upright", "upside_down", "side_y_pos", "side_y_neg"),
+    "side_y_pos": ("upright", "upside_down", "side_x_pos", "side_x_neg"),
+    "side_y_neg": ("upright", "upside_down", "side_x_pos", "side_x_neg"),
+}
 
 
 def footprint(cls_name: str, position: np.ndarray, rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -40,7 +53,8 @@ def knocked_over_pose(
     surface_z: float,
     draw: Callable[[float, float], float],
 ) -> tuple[np.ndarray, np.ndarray, str] | None:
-    """The pose a block at ``position`` (3,), ``rotation`` (3, 3) falls into when knocked over.
+    """The pose a block at ``position`` (3,), ``rotation`` (3, 3) falls into when knocked over: a stable pose a
+    quarter turn from the one it rests in (:data:`QUARTER_TURN`).
 
     Args:
         cls_name: its class.
@@ -51,12 +65,12 @@ def knocked_over_pose(
         draw: a uniform draw in [lo, hi) from the faults' random stream.
 
     Returns:
-        (position (3,), rotation (3, 3), resting pose name), or None when the class has no other stable pose or
-        none of them fits there.
+        (position (3,), rotation (3, 3), resting pose name), or None when no stable pose is a quarter turn away
+        (or it rests in none of its stable poses) or none of them fits there.
     """
     now, _ = resting_from_rotation(cls_name, rotation)
     cls = CATALOG[cls_name]
-    poses = [p.name for p in cls.resting_poses if p.name != now]
+    poses = [p.name for p in cls.resting_poses if p.name in QUARTER_TURN.get(now, ())]
     if not poses:
         return None
     lo, hi = footprint(cls_name, position, rotation)

@@ -8,7 +8,7 @@ import pytest
 from megapick.model.catalog import CATALOG, block_pose
 from megapick.model.detected_block import resting_from_rotation
 from megapick.model.workcell import TABLE_TOP_Z, table_area
-from megapick.run.knock_over import GAP, footprint, knocked_over_pose
+from megapick.run.knock_over import GAP, QUARTER_TURN, footprint, knocked_over_pose
 
 
 def _draws(*values):
@@ -17,11 +17,14 @@ def _draws(*values):
 
 
 @pytest.mark.parametrize("cls_name", sorted(CATALOG))
-def test_a_standing_block_falls_into_another_stable_pose_where_it_stood(cls_name):
+def test_a_standing_block_tips_onto_a_stable_side_where_it_stood(cls_name):
     cls = CATALOG[cls_name]
     p0, R0 = block_pose(cls, 0.6, 0.5, 0.4)
     fell = knocked_over_pose(cls_name, p0, R0, [], table_area(), TABLE_TOP_Z, _draws(0.3, 0.7))
-    stable = {p.name for p in cls.resting_poses} - {"upright"}
+    stable = {p.name for p in cls.resting_poses} & set(QUARTER_TURN["upright"])  # never upside down: a half turn
+    if not stable:  # a low plate: its sides do not hold it, it rocks back
+        assert fell is None and cls.size[2] < 0.04  # studs included: 38 mm against 57 mm
+        return
     assert fell is not None
     p, R, name = fell
     assert name in stable
@@ -60,8 +63,12 @@ def test_it_keeps_clear_of_the_other_blocks_and_the_table_edge():
         assert fell is None or footprint(cls_name, *fell[:2])[1][0] <= x1
 
 
-def test_a_block_already_lying_falls_into_a_pose_other_than_its_own():
+def test_a_block_already_lying_tips_onto_a_face_next_to_the_one_it_lies_on():
     cls = CATALOG["X1-Y2-Z2"]
     p0, R0 = block_pose(cls, 0.6, 0.5, 0.0, "side_x_pos")
-    fell = knocked_over_pose("X1-Y2-Z2", p0, R0, [], table_area(), TABLE_TOP_Z, _draws(0.0, 0.0))
-    assert fell is not None and fell[2] != "side_x_pos"
+    seen = set()
+    for k in range(8):
+        fell = knocked_over_pose("X1-Y2-Z2", p0, R0, [], table_area(), TABLE_TOP_Z, _draws(k / 8, 0.0))
+        assert fell is not None
+        seen.add(fell[2])
+    assert seen == {"upright", "upside_down", "side_y_pos", "side_y_neg"}  # never side_x_neg: a half turn

@@ -9,7 +9,7 @@
       - {kind: drop_frame}                      # the camera frame before the block's pick is lost
       - {kind: miss_detection}                  # ... or the block is missing from it
       - {kind: noisy_frame, distance: [0.003, 0.006]}  # ... or its poses are off by 3-6 mm and up to 4 deg
-      - {kind: knock_over}                      # the block's nearest neighbour falls over as the arm approaches
+      - {kind: knock_over}                      # the block's nearest neighbour tips onto a side as the arm approaches
 
 Each fault strikes a block's first attempt (the retries run clean, so what is measured is the recovery) with
 its ``probability`` (default 1), drawn from the run's seed: the same scenario and seed give the same faults.
