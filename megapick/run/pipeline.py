@@ -620,7 +620,7 @@ class _Run:
         """The watch of an approach: ``look_at`` into it, one fresh frame; the block's class seen more than
         ``look_tolerance`` from where it was planned slows the arm to rest along the approach's path (the reason
         names the distance). Returns the watch and its state (``seen``: it stopped the arm)."""
-        state = {"looked": False, "seen": False, "watched": True}
+        state = {"looked": False, "seen": False}
         at = float(self.config.look_at or 0.0) * duration
         planned = np.asarray(block.position, dtype=float)
         rec = self.records[bid]
@@ -680,7 +680,8 @@ class _Run:
 
     def _knock_over(self, bid: str) -> None:
         """A ``knock_over`` fault: the nearest block within ``KNOCK_RADIUS`` of ``bid`` that still stands on the
-        table falls into another of its stable resting poses about where it stood (none: nothing happens)."""
+        table tips onto a stable face next to its own, about where it stood (``megapick.run.knock_over``; none:
+        nothing happens)."""
         cell = self.cell
         here = cell.block_pose(bid)[0]
         poses = {b: cell.block_pose(b) for b in self.records}
@@ -732,7 +733,7 @@ class _Run:
             self._emit(bid, rec.cls, phase, f"{seg.duration:.2f} s" if seg.trajectory is not None else "")
             ts = cell.sim_time
             res: StepResult
-            moved = {"seen": False, "watched": False}
+            look = {"seen": False}  # a look during the approach that stopped the arm
             if seg.stage is Stage.APPROACH and (nudge := self.faults.strikes(bid, "nudge", self._first)):
                 d, a = self.faults.uniform(*nudge.distance), self.faults.uniform(0.0, 2.0 * math.pi)
                 cell.shift_block(bid, (d * math.cos(a), d * math.sin(a)))
@@ -766,8 +767,9 @@ class _Run:
                 if seg.stage is Stage.TRANSFER:
                     watch, restore = self._held_watch(bid, seg.duration, snap["width"])
                 elif seg.stage is Stage.APPROACH and self.config.look_at is not None:
-                    watch, moved = self._look_watch(bid, task.block, seg.duration)
-                res = ex.run(seg.trajectory, settle=seg.settle, watch=watch, watch_stops_on_path=moved["watched"])
+                    watch, look = self._look_watch(bid, task.block, seg.duration)
+                on_path = seg.stage is Stage.APPROACH  # a look's stop keeps to the approach's proven path
+                res = ex.run(seg.trajectory, settle=seg.settle, watch=watch, watch_stops_on_path=on_path)
                 if restore is not None:
                     restore()
                 if res.status is StepStatus.STOPPED:  # let go of what is left in the fingers, and let it settle
@@ -777,7 +779,7 @@ class _Run:
             out.collisions += res.collisions
             # after a stop the dropped block may lie right below the fingers: back off before the retry (not
             # after a look that stopped the approach in the air)
-            out.at_block = seg.stage.at_block or (res.status is StepStatus.STOPPED and not moved["seen"])
+            out.at_block = seg.stage.at_block or (res.status is StepStatus.STOPPED and not look["seen"])
             if not res.ok:
                 return stop(f"{phase}: {res.reason}")
             if seg.stage is Stage.APPROACH and seg.settle:  # the approach opens the fingers
