@@ -95,7 +95,8 @@ def _grip_centres(cls: BlockClass, axis: str, config: GraspConfig) -> list[tuple
     block standing on its end is taken near its upper end, where the gripper body clears it); at the low end
     of a chamfer or a fillet, at the middle of the walls the slope leaves. The end
     walls (``y``) at the mid-height of their vertical part (a chamfer or a fillet rounds their upper part).
-    ``z`` (stud tops against the underside's rim) over the studs' middle, and near the ends like ``x``.
+    ``z`` (stud tops against the underside's rim) over the studs' middle, and near the ends like ``x`` where
+    the stud rows reach that far (not at the low end of a chamfer or a fillet, nor past a single row).
     """
     sy = float(cls.size[1])
     ends = sy / 2 - END_GRIP
@@ -106,8 +107,15 @@ def _grip_centres(cls: BlockClass, axis: str, config: GraspConfig) -> list[tuple
         wall = float(cls.body_height) if cls.shape == "plain" else min(SHAPED_END_WALL, float(cls.body_height))
         return [("", np.array([0.0, 0.0, wall / 2]))]
     if axis == "z":
-        y0 = float(np.mean([s[1] for s in cls.studs]))
-        return [(tag, np.array([0.0, y0 + dy, float(cls.size[2]) / 2])) for tag, dy in shifts]
+        # the pads' centre over the stud rows only: beside them a finger meets a slope, an arc or nothing where
+        # it expects stud tops (a fillet's one stud row left the grasps near its low end closing on its arc)
+        ys = [float(s[1]) for s in cls.studs]
+        y0 = float(np.mean(ys))
+        return [
+            (tag, np.array([0.0, y0 + dy, float(cls.size[2]) / 2]))
+            for tag, dy in shifts
+            if min(ys) - 1e-9 <= y0 + dy <= max(ys) + 1e-9
+        ]
     y0 = grasp_offset(cls, config)
     out = []
     for tag, dy in shifts:

@@ -13,6 +13,7 @@ from megapick.task.block_grasps import (
     BODY_HALF,
     BODY_SPAN,
     MAX_TILT,
+    PAD_SLIDE,
     block_grasps,
     grasps_between,
     tilt,
@@ -23,6 +24,7 @@ from megapick.task.grasps import (
     FINGERTIP_BELOW_TCP,
     MIN_TABLE_CLEARANCE,
     PAD_HALF_WIDTH,
+    PAD_LENGTH,
     GraspConfig,
     grasp_candidates,
 )
@@ -120,3 +122,22 @@ def test_a_block_standing_on_its_end_is_not_taken_at_its_middle() -> None:
     pivots = grasps_between("X1-Y3-Z2", "side_y_pos", "upright")
     assert pivots
     assert all(g.name.endswith("-y") for g in pivots), [g.name for g in pivots]
+
+
+@pytest.mark.parametrize("name", list(CATALOG))
+def test_a_grasp_across_the_studs_has_its_pads_over_a_stud_row(name: str) -> None:
+    """A finger of a ``z`` grasp presses the stud tops: the pads' centre lies within the stud rows along Y (a
+    fillet's grasp near its low end, beside its single row, closed on the arc: 37 mm instead of 57)."""
+    cls = CATALOG[name]
+    ys = [float(s[1]) for s in cls.studs]
+    across = [g for g in block_grasps(name) if g.axis == "z"]
+    for g in across:
+        d = g.T_block_tcp[:3, 2]
+        # the pads' middle, on the tool axis; the tcp may have backed off along it by up to PAD_SLIDE
+        y = float(g.T_block_tcp[1, 3] - (FINGERTIP_BELOW_TCP - PAD_LENGTH / 2) * d[1])
+        tol = 0.0125 + PAD_SLIDE * abs(float(d[1]))  # a stud's radius, and the slide
+        assert min(ys) - tol <= y <= max(ys) + tol, (g.name, y, ys)
+    if len(ys) == 1:  # one stud row: no grasp near either end
+        assert not any(g.name.endswith(("-y", "+y")) for g in across), [g.name for g in across]
+    names = {g.name for g in block_grasps("X1-Y3-Z2")}
+    assert {"z0@0-y", "z0@0+y"} <= names  # a plain 1x3's rows reach its ends: taken there too
