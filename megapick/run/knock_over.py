@@ -15,6 +15,7 @@ import numpy as np
 
 from megapick.model.catalog import CATALOG, block_pose
 from megapick.model.detected_block import resting_from_rotation
+from megapick.model.scenario.block_footprint import bounding_box_footprint
 
 GAP = 0.005  # m: the fallen block's footprint keeps at least this far from every other block's
 EDGE = 0.01  # m: ... and this far inside the table's area
@@ -33,11 +34,10 @@ QUARTER_TURN = {
 
 
 def footprint(cls_name: str, position: np.ndarray, rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The world x, y bounding box (lo (2,), hi (2,)) of a block's catalog box at a pose (m)."""
-    X, Y, Z = CATALOG[cls_name].size
-    corners = np.array([[sx * X / 2, sy * Y / 2, sz * Z] for sx in (-1, 1) for sy in (-1, 1) for sz in (0, 1)])
-    xy = (corners @ np.asarray(rotation, dtype=float).T + np.asarray(position, dtype=float))[:, :2]
-    return xy.min(axis=0), xy.max(axis=0)
+    """The world x, y bounds (lo (2,), hi (2,)) of a block's footprint at a pose (m): those of its bounding box
+    seen from above (``bounding_box_footprint``)."""
+    poly = bounding_box_footprint(CATALOG[cls_name], np.asarray(position, dtype=float), np.asarray(rotation))
+    return poly.min(axis=0), poly.max(axis=0)
 
 
 def _apart(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray], gap: float) -> bool:
