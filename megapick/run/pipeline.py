@@ -366,11 +366,10 @@ class _Run:
                 self._noisy_next = None
             reported = list(sensed.blocks)  # what perception saw, for the video's inset
             if self.perception_mode == "detector":
-                arm = self.motion.under_the_arm(self.cell.arm_state()[0], sensed.blocks)
+                sensed.blocks, arm = self._off_the_arm(sensed.blocks)
                 if arm:
                     log.info("dropped %d detection(s) where the arm is: %s", len(arm), [b.key for b in arm])
                     self.counters.arm_detections += len(arm)
-                    sensed.blocks = [b for b in sensed.blocks if all(b is not a for a in arm)]
             for b in sensed.blocks:
                 if b.source_id in self.records and b.source_id not in self.done and b.source_id not in self.failed:
                     rec = self.records[b.source_id]
@@ -491,6 +490,12 @@ class _Run:
             self.counters.retry_reasons.setdefault(bid, []).append(attempt.reason)
             self._emit(bid, rec.cls, "retry", attempt.reason)
             log.info("block %s: retry %d after: %s", bid, rec.retries, attempt.reason)
+
+    def _off_the_arm(self, blocks: list[DetectedBlock]) -> tuple[list[DetectedBlock], list[DetectedBlock]]:
+        """``blocks`` split into (those clear of the arm, those where the arm is now): where the arm is, no block
+        is, so a detection there is the arm itself (a finger read as a block)."""
+        arm = self.motion.under_the_arm(self.cell.arm_state()[0], blocks)
+        return [b for b in blocks if all(b is not a for a in arm)], arm
 
     def _show_camera(self, sensed: SensingResult, reported: list[DetectedBlock], handled: DetectedBlock | None) -> None:
         """Hand the perception step's frame and its blocks (the next one to handle flagged) to the video."""
@@ -633,9 +638,8 @@ class _Run:
             rec.kpi_1_1_detection_s += sensed.wall_s
             rec.phases["perception_render"] = rec.phases.get("perception_render", 0.0) + sensed.render_s
             found = [b for b in sensed.blocks if b.cls == block.cls]
-            if self.perception_mode == "detector":  # where the arm is, no block is (a finger read as one)
-                arm = self.motion.under_the_arm(self.cell.arm_state()[0], found)
-                found = [b for b in found if all(b is not a for a in arm)]
+            if self.perception_mode == "detector":
+                found = self._off_the_arm(found)[0]
             seen = [float(np.linalg.norm(np.asarray(b.position, dtype=float) - planned)) for b in found]
             near = min(seen, default=math.inf)
             if near == math.inf or near > SAME_BLOCK:
@@ -694,17 +698,17 @@ class _Run:
             and float(poses[b][0][2]) < TABLE_TOP_Z + 0.01
             and float(np.hypot(*(poses[b][0][:2] - here[:2]))) <= KNOCK_RADIUS
         ]
-        standing.sort(key=lambda b: (float(np.hypot(*(poses[b][0][:2] - here[:2]))), b))
-        for b in standing[:1]:
-            cls = self.records[b].cls
-            others = [footprint(self.records[o].cls, *poses[o]) for o in self.records if o != b]
-            fell = knocked_over_pose(cls, *poses[b], others, table_area(), TABLE_TOP_Z, self.faults.uniform)
-            if fell is None:
-                log.info("knock_over: %s has no other resting pose that fits where it stands", b)
-                return
-            position, rotation, resting = fell
-            cell.move_block(b, position, rotation)
-            self.faults.record("knock_over", b, cell.sim_time, f"knocked over as the arm approached {bid}: {resting}")
+        if not standing:
+            return
+        b = min(standing, key=lambda o: (float(np.hypot(*(poses[o][0][:2] - here[:2]))), o))
+        others = [footprint(self.records[o].cls, *poses[o]) for o in self.records if o != b]
+        fell = knocked_over_pose(self.records[b].cls, *poses[b], others, table_area(), TABLE_TOP_Z, self.faults.uniform)
+        if fell is None:
+            log.info("knock_over: %s has no stable pose a quarter turn away that fits where it stands", b)
+            return
+        position, rotation, resting = fell
+        cell.move_block(b, position, rotation)
+        self.faults.record("knock_over", b, cell.sim_time, f"knocked over as the arm approached {bid}: {resting}")
 
     def _execute(self, bid: str, plan: MotionPlan, task: Task) -> _Attempt:
         """Run the plan's segments in the cell, verifying the grasp and the placement."""
